@@ -1,0 +1,1 @@
+"""coupling: the only place where the continuum (fem) and the particles (dem) meet."""

@@ -1,0 +1,337 @@
+"""Exact areas of discs, lenses and polygons in the plane.
+
+A domain is given as ``loops = [outer, hole1, hole2, ...]``: a list of
+(m, 2) arrays of vertices [m], each a closed loop whose last vertex is not
+repeated. Loops may have either orientation. Areas are in m^2 (per metre of
+thickness: m^3/m).
+
+The area of a circle intersected with a polygon is the sum, over the
+polygon's edges (a, b), of the signed area of the circle intersected with
+the triangle (centre, a, b). Each of those splits at the points where the
+edge crosses the circle into pieces outside the circle (a circular sector,
+R^2 angle / 2) and one piece inside (a triangle, cross(a, b) / 2).
+"""
+import numba
+import numpy as np
+
+__all__ = [
+    "polygon_area",
+    "lens_area",
+    "circle_polygon_area",
+    "circle_polygon_area_kernel",
+    "circle_polygon_area_reference",
+    "circle_domain_area",
+    "domain_area",
+    "point_in_domain",
+    "boundary_distance",
+]
+
+
+# --------------------------------------------------------------- polygons
+def _loop(poly, name="poly"):
+    """Return ``poly`` as a contiguous, writable (m, 2) float array; check its shape."""
+    p = np.require(np.asarray(poly, dtype=float), requirements=["C", "W"])
+    if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3:
+        raise ValueError(f"{name}: expected an (m, 2) array with m >= 3 vertices, "
+                         f"got shape {p.shape}")
+    return p
+
+
+def polygon_area(poly):
+    """Signed area of a closed polygon (shoelace formula).
+
+    Parameters
+    ----------
+    poly : (m, 2) array_like
+        Vertices [m]; the loop closes from the last vertex back to the first
+        (do not repeat the first vertex).
+
+    Returns
+    -------
+    float
+        Area [m^2], positive for a counter-clockwise loop, negative for a
+        clockwise one.
+    """
+    p = _loop(poly)
+    q = np.roll(p, -1, axis=0)
+    return 0.5 * float(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
+
+
+def domain_area(loops):
+    """Area of a domain ``[outer, holes...]`` [m^2] (orientation ignored)."""
+    loops = _loops(loops)
+    return abs(polygon_area(loops[0])) - sum(abs(polygon_area(h)) for h in loops[1:])
+
+
+def _loops(loops):
+    if isinstance(loops, np.ndarray) and loops.ndim == 2:
+        loops = [loops]
+    if len(loops) == 0:
+        raise ValueError("loops: expected [outer, hole, ...], got an empty list")
+    return [_loop(p, f"loops[{k}]") for k, p in enumerate(loops)]
+
+
+# ----------------------------------------------------------------- lenses
+def lens_area(d, r1, r2):
+    """Area of the intersection of two circles.
+
+    Parameters
+    ----------
+    d : array_like
+        Distance between the centres [m], non-negative.
+    r1, r2 : array_like
+        Radii [m], non-negative. ``d``, ``r1``, ``r2`` broadcast together.
+
+    Returns
+    -------
+    ndarray
+        Lens area [m^2]: 0 for disjoint or touching circles
+        (``d >= r1 + r2``), ``pi min(r1, r2)^2`` when one lies inside the
+        other (``d <= |r1 - r2|``), otherwise the sum of the two circular
+        segments.
+    """
+    d, r1, r2 = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (d, r1, r2)))
+    small = np.minimum(r1, r2)
+    inside = d <= np.abs(r1 - r2)
+    apart = d >= r1 + r2
+    part = ~(inside | apart)
+    out = np.where(inside, np.pi * small**2, 0.0)
+    if np.any(part):
+        dd, a, b = d[part], r1[part], r2[part]
+        c1 = np.clip((dd**2 + a**2 - b**2) / (2.0 * dd * a), -1.0, 1.0)
+        c2 = np.clip((dd**2 + b**2 - a**2) / (2.0 * dd * b), -1.0, 1.0)
+        kite = (-dd + a + b) * (dd + a - b) * (dd - a + b) * (dd + a + b)
+        out[part] = (a**2 * np.arccos(c1) + b**2 * np.arccos(c2)
+                     - 0.5 * np.sqrt(np.maximum(kite, 0.0)))
+    return out if out.ndim else float(out)
+
+
+# ------------------------------------------------- circle ∩ polygon: numba
+@numba.njit(cache=True)
+def _edge_area(ax, ay, bx, by, rad):
+    """Signed area of disc(0, rad) ∩ triangle(0, a, b) [m^2]; scalar helper."""
+    ex = bx - ax
+    ey = by - ay
+    qa = ex * ex + ey * ey
+    qb = ax * ex + ay * ey
+    qc = ax * ax + ay * ay - rad * rad
+    disc = qb * qb - qa * qc
+    s1 = 0.0
+    s2 = 0.0
+    if qa > 0.0 and disc > 0.0:
+        root = np.sqrt(disc)
+        s1 = min(max((-qb - root) / qa, 0.0), 1.0)
+        s2 = min(max((-qb + root) / qa, 0.0), 1.0)
+    p1x = ax + s1 * ex
+    p1y = ay + s1 * ey
+    p2x = ax + s2 * ex
+    p2y = ay + s2 * ey
+    sector1 = np.arctan2(ax * p1y - ay * p1x, ax * p1x + ay * p1y)
+    sector2 = np.arctan2(p2x * by - p2y * bx, p2x * bx + p2y * by)
+    triangle = p1x * p2y - p1y * p2x
+    return 0.5 * (rad * rad * (sector1 + sector2) + triangle)
+
+
+@numba.njit(cache=True, parallel=True)
+def circle_polygon_area_kernel(centres, radius, poly):
+    """Area of k circles ∩ one polygon (numba kernel).
+
+    Parameters
+    ----------
+    centres : (k, 2) float64 array
+        Circle centres [m].
+    radius : (k,) float64 array
+        Radii [m].
+    poly : (m, 2) float64 array
+        Polygon vertices [m], closed loop, any orientation.
+
+    Returns
+    -------
+    (k,) float64 array
+        Intersection areas [m^2], non-negative. Each circle is summed over
+        the edges in order by one thread (identical for any thread count).
+    """
+    k = centres.shape[0]
+    m = poly.shape[0]
+    out = np.empty(k)
+    for i in numba.prange(k):
+        cx = centres[i, 0]
+        cy = centres[i, 1]
+        total = 0.0
+        for e in range(m):
+            f = e + 1 if e + 1 < m else 0
+            total += _edge_area(poly[e, 0] - cx, poly[e, 1] - cy,
+                                poly[f, 0] - cx, poly[f, 1] - cy, radius[i])
+        out[i] = abs(total)
+    return out
+
+
+# ------------------------------------------------- circle ∩ polygon: numpy
+def _edge_area_reference(a, b, rad):
+    """Vectorised :func:`_edge_area`: a, b (..., 2) relative to the centre."""
+    e = b - a
+    qa = np.sum(e * e, axis=-1)
+    qb = np.sum(a * e, axis=-1)
+    qc = np.sum(a * a, axis=-1) - rad**2
+    disc = qb * qb - qa * qc
+    cut = (qa > 0.0) & (disc > 0.0)
+    root = np.sqrt(np.where(cut, disc, 0.0))
+    den = np.where(cut, qa, 1.0)
+    s1 = np.where(cut, np.clip((-qb - root) / den, 0.0, 1.0), 0.0)[..., None]
+    s2 = np.where(cut, np.clip((-qb + root) / den, 0.0, 1.0), 0.0)[..., None]
+    p1 = a + s1 * e
+    p2 = a + s2 * e
+
+    def cross(u, v):
+        return u[..., 0] * v[..., 1] - u[..., 1] * v[..., 0]
+
+    def dot(u, v):
+        return u[..., 0] * v[..., 0] + u[..., 1] * v[..., 1]
+
+    sectors = np.arctan2(cross(a, p1), dot(a, p1)) + np.arctan2(cross(p2, b), dot(p2, b))
+    return 0.5 * (rad**2 * sectors + cross(p1, p2))
+
+
+def circle_polygon_area_reference(centres, radius, poly):
+    """Pure-numpy reference of :func:`circle_polygon_area_kernel`.
+
+    Vectorised over circles and edges (memory k m); same arguments and
+    result as the kernel.
+    """
+    c = np.asarray(centres, dtype=float)[:, None, :]
+    p = np.asarray(poly, dtype=float)
+    a = p[None, :, :] - c
+    b = np.roll(p, -1, axis=0)[None, :, :] - c
+    rad = np.asarray(radius, dtype=float)[:, None]
+    return np.abs(np.sum(_edge_area_reference(a, b, rad), axis=1))
+
+
+def _circles(centres, radius):
+    c = np.require(np.asarray(centres, dtype=float).reshape(-1, 2), requirements=["C", "W"])
+    rad = np.asarray(radius, dtype=float)
+    if rad.ndim > 1 or (rad.ndim == 1 and len(rad) != len(c)):
+        raise ValueError(f"radius: expected a scalar or {len(c)} radii, got shape {rad.shape}")
+    rad = np.broadcast_to(rad, (len(c),)).copy()
+    if np.any(rad < 0):
+        raise ValueError("radius: must be non-negative")
+    return c, rad
+
+
+def circle_polygon_area(centres, radius, poly):
+    """Exact area of circles ∩ a simple polygon.
+
+    Parameters
+    ----------
+    centres : (k, 2) array_like
+        Circle centres [m] (a single (2,) centre is accepted).
+    radius : float or (k,) array_like
+        Radius [m], one for all or one per circle.
+    poly : (m, 2) array_like
+        Simple polygon [m], closed loop without the repeated first vertex,
+        any orientation.
+
+    Returns
+    -------
+    (k,) ndarray
+        Areas [m^2], non-negative; below ``1e-12 pi R^2`` (the round-off of
+        the sum over edges, e.g. for a circle clear of the polygon) exactly 0.
+    """
+    c, rad = _circles(centres, radius)
+    return _drop_roundoff(circle_polygon_area_kernel(c, rad, _loop(poly)), rad)
+
+
+def _drop_roundoff(area, rad):
+    """Zero areas below 1e-12 pi R^2: the round-off of the sum over edges."""
+    return np.where(area > 1e-12 * np.pi * rad**2, area, 0.0)
+
+
+def circle_domain_area(centres, radius, loops):
+    """Exact area of circles ∩ a domain with holes.
+
+    Parameters
+    ----------
+    centres, radius
+        As for :func:`circle_polygon_area`.
+    loops : list of (m, 2) array_like
+        ``[outer, hole1, hole2, ...]``; the holes lie inside the outer loop
+        and do not overlap (any orientation).
+
+    Returns
+    -------
+    (k,) ndarray
+        ``area(circle ∩ outer) - sum(area(circle ∩ hole))`` [m^2]; below
+        ``1e-12 pi R^2`` exactly 0.
+    """
+    loops = _loops(loops)
+    c, rad = _circles(centres, radius)
+    area = circle_polygon_area_kernel(c, rad, loops[0])
+    for hole in loops[1:]:
+        area = area - circle_polygon_area_kernel(c, rad, hole)
+    return _drop_roundoff(area, rad)
+
+
+# ---------------------------------------------------- points and domains
+def _edges(loops):
+    """All edges (a, b) of all loops as two (e, 2) arrays."""
+    a = np.concatenate(loops)
+    b = np.concatenate([np.roll(p, -1, axis=0) for p in loops])
+    return a, b
+
+
+def point_in_domain(points, loops):
+    """Whether points lie inside a domain ``[outer, holes...]``.
+
+    Even-odd rule (ray crossing to +x) over the edges of all loops, so a
+    point inside a hole is outside. Points exactly on an edge may fall on
+    either side.
+
+    Parameters
+    ----------
+    points : (n, 2) array_like
+        Points [m].
+    loops : list of (m, 2) array_like
+        ``[outer, hole1, ...]``.
+
+    Returns
+    -------
+    (n,) bool ndarray
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    px, py = pts[:, 0], pts[:, 1]
+    inside = np.zeros(len(pts), dtype=bool)
+    for a, b in zip(*_edges(_loops(loops))):
+        if a[1] == b[1]:
+            continue
+        straddle = (a[1] > py) != (b[1] > py)
+        x_cross = a[0] + (py - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
+        inside ^= straddle & (px < x_cross)
+    return inside
+
+
+def boundary_distance(points, loops):
+    """Distance from points to the nearest edge of any loop [m].
+
+    Parameters
+    ----------
+    points : (n, 2) array_like
+        Points [m].
+    loops : list of (m, 2) array_like
+        ``[outer, hole1, ...]``.
+
+    Returns
+    -------
+    (n,) ndarray
+        Unsigned distance [m] (inside or outside alike).
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    px, py = pts[:, 0], pts[:, 1]
+    best = np.full(len(pts), np.inf)
+    for a, b in zip(*_edges(_loops(loops))):
+        ex, ey = b - a
+        ee = ex * ex + ey * ey
+        dx, dy = px - a[0], py - a[1]
+        t = np.clip((dx * ex + dy * ey) / ee, 0.0, 1.0) if ee > 0 else 0.0
+        dx -= t * ex
+        dy -= t * ey
+        np.minimum(best, dx * dx + dy * dy, out=best)
+    return np.sqrt(best)

@@ -1,0 +1,121 @@
+"""Cell-list neighbour search: all disc pairs closer than a gap.
+
+Used to create bonds (gap <= tolerance) and, with a skin, to keep the
+candidate list of frictional contacts (a Verlet list rebuilt when a particle
+has moved more than half the skin).
+"""
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def _cell_pairs(x, r, gap_max, cell, nx, ny, x0, y0):
+    """Pairs (i < j) with gap |xj - xi| - ri - rj <= gap_max, sorted by (i, j)."""
+    n = x.shape[0]
+    ncell = nx * ny
+    cid = np.empty(n, np.int64)
+    for p in range(n):
+        cx = min(max(int((x[p, 0] - x0) / cell), 0), nx - 1)
+        cy = min(max(int((x[p, 1] - y0) / cell), 0), ny - 1)
+        cid[p] = cy * nx + cx
+    # counting sort of particles by cell (stable: ascending particle index)
+    start = np.zeros(ncell + 1, np.int64)
+    for p in range(n):
+        start[cid[p] + 1] += 1
+    for c in range(ncell):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, np.int64)
+    for p in range(n):
+        order[fill[cid[p]]] = p
+        fill[cid[p]] += 1
+    cap = 8 * n + 16
+    pi = np.empty(cap, np.int64)
+    pj = np.empty(cap, np.int64)
+    gap = np.empty(cap, np.float64)
+    m = 0
+    for i in range(n):
+        cx = cid[i] % nx
+        cy = cid[i] // nx
+        for ey in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for ex in range(max(cx - 1, 0), min(cx + 2, nx)):
+                c = ey * nx + ex
+                for q in range(start[c], start[c + 1]):
+                    j = order[q]
+                    if j <= i:
+                        continue
+                    dx = x[j, 0] - x[i, 0]
+                    dy = x[j, 1] - x[i, 1]
+                    g = np.sqrt(dx * dx + dy * dy) - r[i] - r[j]
+                    if g <= gap_max:
+                        if m == cap:
+                            cap *= 2
+                            pi = _grow(pi, cap)
+                            pj = _grow(pj, cap)
+                            gap = _growf(gap, cap)
+                        pi[m] = i
+                        pj[m] = j
+                        gap[m] = g
+                        m += 1
+    pi = pi[:m]
+    pj = pj[:m]
+    gap = gap[:m]
+    # sort by (i, j): i is already ascending; sort j within each i block
+    key = pi * n + pj
+    o = np.argsort(key, kind="mergesort")
+    return pi[o], pj[o], gap[o]
+
+
+@numba.njit(cache=True)
+def _grow(a, cap):
+    b = np.empty(cap, a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
+@numba.njit(cache=True)
+def _growf(a, cap):
+    b = np.empty(cap, a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
+def pairs_within_gap(x, r, gap_max):
+    """All pairs of discs whose gap is at most ``gap_max``.
+
+    Parameters
+    ----------
+    x : (n, 2) float
+        Centres [m].
+    r : (n,) float
+        Radii [m].
+    gap_max : float
+        Largest gap |x_j - x_i| - r_i - r_j accepted [m] (negative gaps,
+        i.e. overlaps, always qualify).
+
+    Returns
+    -------
+    pi, pj : (p,) int64
+        Pair ends with ``pi < pj``, sorted by (pi, pj).
+    gap : (p,) float
+        The gaps [m].
+    """
+    x = np.ascontiguousarray(x, dtype=float)
+    r = np.ascontiguousarray(r, dtype=float)
+    if len(r) < 2:
+        e = np.zeros(0, np.int64)
+        return e, e.copy(), np.zeros(0)
+    cell = 2.0 * r.max() + max(gap_max, 0.0)
+    lo = x.min(axis=0)
+    hi = x.max(axis=0)
+    nx = int(min(max((hi[0] - lo[0]) / cell, 1), 1 << 15))
+    ny = int(min(max((hi[1] - lo[1]) / cell, 1), 1 << 15))
+    cell = max(cell, (hi[0] - lo[0]) / nx, (hi[1] - lo[1]) / ny)
+    return _cell_pairs(x, r, float(gap_max), float(cell), nx, ny, float(lo[0]), float(lo[1]))
+
+
+def pairs_within_gap_reference(x, r, gap_max):
+    """Brute-force O(n^2) numpy reference of :func:`pairs_within_gap` (tests only)."""
+    d = np.linalg.norm(x[None, :, :] - x[:, None, :], axis=2) - r[:, None] - r[None, :]
+    i, j = np.nonzero(np.triu(d <= gap_max, k=1))
+    return i.astype(np.int64), j.astype(np.int64), d[i, j]

@@ -1,0 +1,1 @@
+"""fem: the continuum far field (scikit-fem, gmsh, meshio). Knows nothing of particles."""
