@@ -27,6 +27,10 @@ CONTACT, BONDED, BROKEN = 0, 1, 2
 def pair_forces(x, v, w, r, pi, pj, g0, ut, state, sm, cfn, cft, kn, kt, mu, sn, ss, dt, fpair):
     """Contact and bond forces of all pairs; updates ``ut`` and ``state`` in place.
 
+    ``ut`` grows by v_t dt, the tangential part of the displacement increment
+    that brought the particles to x_n (dt = 0 for the first step from a given
+    state, which no increment led to).
+
     Parameters
     ----------
     x, v : (n, 2) float
@@ -197,13 +201,16 @@ def integrate(x, v, w, theta, mass, inertia, fpair, ptr, ent, f_ext, t_ext, gx, 
 def run_steps(nsteps, x, v, w, theta, r, mass, inertia, pi, pj, g0, ut, state, sm, cfn, cft,
               kn, kt, mu, sn, ss, dt, fpair, ptr, ent, f_ext, t_ext, gx, gy,
               kinematic, v_pre, rot_fixed, alpha_t, alpha_r,
-              force, torque, reaction, reaction_m, x_ref, half_skin2):
+              force, torque, reaction, reaction_m, x_ref, half_skin2, moved_before):
     """Up to ``nsteps`` steps in one call; stops early when a neighbour rebuild is due.
 
+    ``moved_before`` is False when x is a given state rather than the result
+    of a step (then the first step adds no tangential increment).
     Returns the number of steps done.
     """
     for s in range(nsteps):
-        pair_forces(x, v, w, r, pi, pj, g0, ut, state, sm, cfn, cft, kn, kt, mu, sn, ss, dt, fpair)
+        inc = dt if (s > 0 or moved_before) else 0.0
+        pair_forces(x, v, w, r, pi, pj, g0, ut, state, sm, cfn, cft, kn, kt, mu, sn, ss, inc, fpair)
         moved = integrate(x, v, w, theta, mass, inertia, fpair, ptr, ent, f_ext, t_ext, gx, gy,
                           kinematic, v_pre, rot_fixed, alpha_t, alpha_r, dt,
                           force, torque, reaction, reaction_m, x_ref, half_skin2)
@@ -219,7 +226,7 @@ def run_steps(nsteps, x, v, w, theta, r, mass, inertia, pi, pj, g0, ut, state, s
 def pair_forces_reference(x, v, w, r, pi, pj, g0, ut, state, sm, cfn, cft, kn, kt, mu, sn, ss, dt, fpair):
     """Vectorised numpy version of :func:`pair_forces` (same in-place updates)."""
     dxy = x[pj] - x[pi]
-    d = np.hypot(dxy[:, 0], dxy[:, 1])
+    d = np.sqrt(dxy[:, 0] * dxy[:, 0] + dxy[:, 1] * dxy[:, 1])
     n = dxy * (1.0 / d)[:, None]
     gap = d - r[pi] - r[pj]
     un = gap - g0
@@ -267,8 +274,9 @@ def integrate_reference(x, v, w, theta, mass, inertia, fpair, pi, pj, f_ext, t_e
     torque[:] = t
     kin = kinematic
     reaction[kin] = mass[kin, None] * (v_pre[kin] - v[kin]) / dt - f[kin]
-    sp = np.hypot(v[:, 0], v[:, 1])
-    fa = np.where(sp > 0, alpha_t * np.hypot(f[:, 0], f[:, 1]) / np.where(sp > 0, sp, 1.0), 0.0)
+    sp = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
+    fmag = np.sqrt(f[:, 0] * f[:, 0] + f[:, 1] * f[:, 1])
+    fa = np.where(sp > 0, alpha_t * fmag / np.where(sp > 0, sp, 1.0), 0.0)
     fd = f - fa[:, None] * v
     v[~kin] = v[~kin] + dt * fd[~kin] / mass[~kin, None]
     v[kin] = v_pre[kin]

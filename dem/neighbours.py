@@ -105,12 +105,15 @@ def pairs_within_gap(x, r, gap_max):
     if len(r) < 2:
         e = np.zeros(0, np.int64)
         return e, e.copy(), np.zeros(0)
-    cell = 2.0 * r.max() + max(gap_max, 0.0)
     lo = x.min(axis=0)
     hi = x.max(axis=0)
-    nx = int(min(max((hi[0] - lo[0]) / cell, 1), 1 << 15))
-    ny = int(min(max((hi[1] - lo[1]) / cell, 1), 1 << 15))
-    cell = max(cell, (hi[0] - lo[0]) / nx, (hi[1] - lo[1]) / ny)
+    w, h = hi - lo
+    # cells no smaller than the largest pair reach, and no more cells than
+    # about 4 per particle (a scattered assembly must not allocate a huge grid)
+    cell = max(2.0 * r.max() + max(gap_max, 0.0), np.sqrt(w * h / (4.0 * len(r) + 16.0)))
+    nx = int(min(max(w / cell, 1), 4 * len(r) + 16))
+    ny = int(min(max(h / cell, 1), 4 * len(r) + 16))
+    cell = max(cell, w / nx, h / ny)
     return _cell_pairs(x, r, float(gap_max), float(cell), nx, ny, float(lo[0]), float(lo[1]))
 
 

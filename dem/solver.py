@@ -7,12 +7,11 @@ it checks for numerical instability, rebuilds the neighbour list when a disc
 has moved more than half the skin, and records the monitors.
 """
 import math
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import kernels
+from . import kernels, stress
 from .assembly import BONDED, CONTACT
 from .law import ContactLaw, Damping
 from .neighbours import pairs_within_gap
@@ -203,7 +202,7 @@ class ExplicitSolver:
                 law.tensile_strength, law.shear_strength, self.dt, self.fpair, self.ptr,
                 self.ent, a.f_ext, a.t_ext, gx, gy, a.kinematic, a.v_prescribed, a.rot_fixed,
                 self.damping.alpha_t, self.damping.alpha_r, a.force, a.torque, a.reaction,
-                a.reaction_moment, self.x_ref, half_skin2)
+                a.reaction_moment, self.x_ref, half_skin2, self.steps > 0)
             done += n_done
             self.steps += n_done
             next_monitor -= n_done
@@ -317,7 +316,8 @@ class ExplicitSolver:
         f = np.zeros((a.n_pairs, 4))
         kernels.pair_forces(a.x, a.v, a.omega, a.r, a.pi, a.pj, a.g0, a.ut.copy(),
                             a.state.copy(), self.sm, self.cfn, self.cft, law.kn, law.kt, law.friction,
-                            law.tensile_strength, law.shear_strength, self.dt, f)
+                            law.tensile_strength, law.shear_strength,
+                            self.dt if self.steps > 0 else 0.0, f)
         act = np.any(f != 0.0, axis=1)
         pi, pj = a.pi[act], a.pj[act]
         dxy = a.x[pj] - a.x[pi]
@@ -326,8 +326,17 @@ class ExplicitSolver:
         cp = a.x[pi] + dxy * (ai / d)[:, None]
         return pi, pj, cp, f[act, :2]
 
-    def timing_probe(self, steps):
-        """Wall time [s] of ``steps`` steps (for benchmarks)."""
-        t0 = time.perf_counter()
-        self.run(steps, monitor_every=steps)
-        return time.perf_counter() - t0
+    def micro_stress(self, corrected=True):
+        """Micro stress of every particle (Eq. 25) [Pa], (n, 2, 2).
+
+        ``corrected`` adds the reactions of constrained particles (kinematic
+        or rotation-fixed) by the paper's correction (Eqs. 26-27), see
+        :func:`dem.stress.reaction_correction`.
+        """
+        a = self.a
+        pi, pj, cp, f = self.contact_forces()
+        s = stress.micro_stress(a.x, a.r, pi, pj, cp, f)
+        if corrected:
+            s = stress.reaction_correction(s, a.r, a.reaction, a.reaction_moment,
+                                           a.kinematic | a.rot_fixed)
+        return s
