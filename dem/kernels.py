@@ -112,7 +112,7 @@ def pair_forces(x, v, w, r, pi, pj, g0, ut, state, sm, cfn, cft, kn, kt, mu, sn,
 @numba.njit(cache=True, parallel=True)
 def integrate(x, v, w, theta, mass, inertia, fpair, ptr, ent, f_ext, t_ext, gx, gy,
               kinematic, v_pre, rot_fixed, alpha_t, alpha_r, dt,
-              force, torque, reaction, reaction_m, x_ref, half_skin2):
+              force, torque, reaction, reaction_m, x_ref, half_skin2, store, has_ext):
     """Gather pair forces per particle, damp, apply constraints, advance one step.
 
     Parameters
@@ -125,8 +125,9 @@ def integrate(x, v, w, theta, mass, inertia, fpair, ptr, ent, f_ext, t_ext, gx, 
     alpha_t, alpha_r : float
         Non-viscous damping factors (translation, rotation).
     force, torque : (n, 2), (n,) float
-        Output: resultant force and torque (contacts + external + body),
-        before damping.
+        Output when ``store``: resultant force and torque (contacts +
+        external + body), before damping (written only on the steps the
+        monitors read, to save memory traffic).
     reaction, reaction_m : (n, 2), (n,) float
         Output for constrained particles: force and moment exerted by the
         constraint (zero elsewhere).
@@ -134,6 +135,10 @@ def integrate(x, v, w, theta, mass, inertia, fpair, ptr, ent, f_ext, t_ext, gx, 
         Positions at the last neighbour-list build.
     half_skin2 : float
         Squared half skin [m^2].
+    store : bool
+        Write ``force`` and ``torque``.
+    has_ext : bool
+        False when ``f_ext`` and ``t_ext`` are all zero (they are not read).
 
     Returns
     -------
@@ -158,12 +163,16 @@ def integrate(x, v, w, theta, mass, inertia, fpair, ptr, ent, f_ext, t_ext, gx, 
                 fy += fpair[k, 1]
                 tq += fpair[k, 2]
         m = mass[p]
-        fx += f_ext[p, 0] + m * gx
-        fy += f_ext[p, 1] + m * gy
-        tq += t_ext[p]
-        force[p, 0] = fx
-        force[p, 1] = fy
-        torque[p] = tq
+        fx += m * gx
+        fy += m * gy
+        if has_ext:
+            fx += f_ext[p, 0]
+            fy += f_ext[p, 1]
+            tq += t_ext[p]
+        if store:
+            force[p, 0] = fx
+            force[p, 1] = fy
+            torque[p] = tq
         if kinematic[p]:
             reaction[p, 0] = m * (v_pre[p, 0] - v[p, 0]) / dt - fx
             reaction[p, 1] = m * (v_pre[p, 1] - v[p, 1]) / dt - fy
@@ -201,11 +210,12 @@ def integrate(x, v, w, theta, mass, inertia, fpair, ptr, ent, f_ext, t_ext, gx, 
 def run_steps(nsteps, x, v, w, theta, r, mass, inertia, pi, pj, g0, ut, state, sm, cfn, cft,
               kn, kt, mu, sn, ss, dt, fpair, ptr, ent, f_ext, t_ext, gx, gy,
               kinematic, v_pre, rot_fixed, alpha_t, alpha_r,
-              force, torque, reaction, reaction_m, x_ref, half_skin2, moved_before):
+              force, torque, reaction, reaction_m, x_ref, half_skin2, moved_before, has_ext):
     """Up to ``nsteps`` steps in one call; stops early when a neighbour rebuild is due.
 
     ``moved_before`` is False when x is a given state rather than the result
-    of a step (then the first step adds no tangential increment).
+    of a step (then the first step adds no tangential increment). Resultant
+    forces are stored on the last step only (what the monitors read).
     Returns the number of steps done.
     """
     for s in range(nsteps):
@@ -213,7 +223,8 @@ def run_steps(nsteps, x, v, w, theta, r, mass, inertia, pi, pj, g0, ut, state, s
         pair_forces(x, v, w, r, pi, pj, g0, ut, state, sm, cfn, cft, kn, kt, mu, sn, ss, inc, fpair)
         moved = integrate(x, v, w, theta, mass, inertia, fpair, ptr, ent, f_ext, t_ext, gx, gy,
                           kinematic, v_pre, rot_fixed, alpha_t, alpha_r, dt,
-                          force, torque, reaction, reaction_m, x_ref, half_skin2)
+                          force, torque, reaction, reaction_m, x_ref, half_skin2, s == nsteps - 1,
+                          has_ext)
         if moved > 0:
             return s + 1
     return nsteps

@@ -202,7 +202,8 @@ class ExplicitSolver:
                 law.tensile_strength, law.shear_strength, self.dt, self.fpair, self.ptr,
                 self.ent, a.f_ext, a.t_ext, gx, gy, a.kinematic, a.v_prescribed, a.rot_fixed,
                 self.damping.alpha_t, self.damping.alpha_r, a.force, a.torque, a.reaction,
-                a.reaction_moment, self.x_ref, half_skin2, self.steps > 0)
+                a.reaction_moment, self.x_ref, half_skin2, self.steps > 0,
+                bool(np.any(a.f_ext) or np.any(a.t_ext)))
             done += n_done
             self.steps += n_done
             next_monitor -= n_done

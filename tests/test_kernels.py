@@ -64,7 +64,7 @@ def test_integrate_kernel_matches_reference():
                 st["force"], st["torque"], st["reaction"], st["reaction_moment"])
         if use_kernel:
             kernels.integrate(st["x"], st["v"], st["omega"], st["theta"], *common, s.ptr, s.ent,
-                              *tail, a.x.copy(), 1.0)
+                              *tail, a.x.copy(), 1.0, True, True)
         else:
             kernels.integrate_reference(st["x"], st["v"], st["omega"], st["theta"], *common, a.pi, a.pj,
                                         *tail)
