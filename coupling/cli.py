@@ -33,10 +33,13 @@ def _bench(args):
                          f"(this machine's numba threads), got {args.threads}")
     if args.steps is not None and args.steps < 1:
         raise InputError(f"--steps: expected a positive number of steps, got {args.steps}")
+    if args.repeat < 1:
+        raise InputError(f"--repeat: expected a positive number of repetitions, got {args.repeat}")
     from dem.benchmark import bench_dem
 
     for n in sizes:
-        print(json.dumps(bench_dem(n, steps=args.steps, threads=args.threads)), flush=True)
+        print(json.dumps(bench_dem(n, steps=args.steps, threads=args.threads, repeat=args.repeat)),
+              flush=True)
     return 0
 
 
@@ -49,6 +52,7 @@ def build_parser():
     b.add_argument("--sizes", default="4000,16000,64000,256000", help="particle counts, comma-separated")
     b.add_argument("--steps", type=int, default=None, help="steps timed per size (default: ~3e7 particle-steps)")
     b.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
+    b.add_argument("--repeat", type=int, default=3, help="timed repetitions, the fastest reported (default 3)")
     b.set_defaults(func=_bench)
     return p
 

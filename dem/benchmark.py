@@ -11,7 +11,7 @@ from .law import ContactLaw, Damping
 from .solver import ExplicitSolver
 
 
-def bench_dem(n, steps=None, threads=None, seed=0):
+def bench_dem(n, steps=None, threads=None, repeat=3, seed=0):
     """Time ``steps`` full steps of an n-disc bonded packing.
 
     The full step: pair forces, damping, integration, neighbour-list
@@ -28,6 +28,9 @@ def bench_dem(n, steps=None, threads=None, seed=0):
         Steps timed (default: about 3e7 particle-steps, at least 200).
     threads : int, optional
         numba threads (default: numba's current setting).
+    repeat : int
+        Timed repetitions; the fastest is reported (the least disturbed by
+        other load on a shared machine).
     seed : int
         Packing seed.
 
@@ -47,9 +50,11 @@ def bench_dem(n, steps=None, threads=None, seed=0):
     s = ExplicitSolver(a, ContactLaw(1e10, 2.5e9), Damping(0.4, 0.4, 0.8, 0.8))
     a.v[:] = np.random.default_rng(seed).normal(0.0, 1e-4, a.v.shape)
     s.run(min(100, steps))                      # warm-up: compilation, caches
-    t0 = time.perf_counter()
-    s.run(steps, monitor_every=100)
-    seconds = time.perf_counter() - t0
+    seconds = float("inf")
+    for _ in range(max(int(repeat), 1)):
+        t0 = time.perf_counter()
+        s.run(steps, monitor_every=100)
+        seconds = min(seconds, time.perf_counter() - t0)
     return {"bench": "dem", "particles": int(n), "bonds": int(n_bonds), "steps": steps,
             "seconds": float(f"{seconds:.6g}"), "bond_updates_per_s": float(f"{n_bonds * steps / seconds:.4g}"),
             "particle_steps_per_s": float(f"{n * steps / seconds:.4g}"),

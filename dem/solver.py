@@ -106,13 +106,17 @@ class ExplicitSolver:
         dt = float(dt)
         if not (dt > 0 and math.isfinite(dt)):
             raise ValueError(f"dt: expected a positive time step in seconds, got {dt!r}")
-        if dt > self.dt_stable * (1.0 + 1e-12) and not allow_unstable:
+        self.dt = dt
+        self.allow_unstable = bool(allow_unstable)
+        self._check_dt()
+        self._e_prev = None
+
+    def _check_dt(self):
+        if self.dt > self.dt_stable * (1.0 + 1e-12) and not self.allow_unstable:
             raise TimeStepError(
-                f"dt: {dt:.4g} s is {dt / self.dt_stable:.3g} x the stable limit "
+                f"dt: {self.dt:.4g} s is {self.dt / self.dt_stable:.3g} x the stable limit "
                 f"{self.dt_stable:.4g} s of this network; lower dt (or dt_safety below 1), "
                 f"or pass allow_unstable=True for a stability study")
-        self.dt = dt
-        self._e_prev = None
 
     # ------------------------------------------------------------ neighbours
     def _rebuild(self):
@@ -138,6 +142,7 @@ class ExplicitSolver:
             a.state = np.full(len(key), CONTACT, np.int8)
         a.pi = key // n
         a.pj = key % n
+        self._pairs_built = (a.pi, a.pj, a.g0, a.ut, a.state)
         self.sm = sqrt_reduced_mass(a.mass, a.pi, a.pj)
         self.fpair = np.zeros((a.n_pairs, 4))
         owner = np.concatenate([a.pi, a.pj])
@@ -184,6 +189,7 @@ class ExplicitSolver:
         steps = int(steps)
         if steps < 0:
             raise ValueError(f"steps: expected a non-negative number of steps, got {steps}")
+        self._sync()
         monitor_every = max(int(monitor_every), 1)
         track = {} if track is None else dict(track)
         a = self.a
@@ -223,6 +229,19 @@ class ExplicitSolver:
             if progress:
                 progress(done, steps)
         return False
+
+    def _sync(self):
+        """Validate the state; rebuild the kernels' pair arrays if the pairs were replaced.
+
+        A script may rebond the assembly or swap arrays between runs; the
+        kernels must never index with stale pair lists.
+        """
+        a = self.a
+        a.validate()
+        if any(x is not y for x, y in zip(self._pairs_built, (a.pi, a.pj, a.g0, a.ut, a.state))):
+            self._rebuild()
+            self.dt_stable = stable_time_step(a, self.law, self.damping)
+            self._check_dt()
 
     def _check_stability(self):
         a = self.a

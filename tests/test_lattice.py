@@ -71,7 +71,7 @@ def test_lattice_moduli_closed_form():
     assert np.abs(lattice_from_micro - lin).max() <= 5 * np.abs(EPS).max() * np.linalg.norm(lin)
 
 
-@pytest.mark.parametrize("factor", [5.0, 6.0])
+@pytest.mark.parametrize("factor", [4.0, 5.0, 6.0])
 def test_rve_average_of_lattice(factor):
     a, s, x0 = strained_lattice(EPS, nx=40, ny=46)
     sig = s.micro_stress(corrected=False)
@@ -83,8 +83,21 @@ def test_rve_average_of_lattice(factor):
     lat, _ = analytic_lattice_stress(EPS)
     # exactly the lattice stress times the local solid fraction over the lattice's
     frac = stress.rve_solid_fraction(a.x, a.r, loops, r_rve, points=a.x[inner])
-    phi = np.pi / (2 * np.sqrt(3))
-    np.testing.assert_allclose(avg, lat[None] * (frac / phi)[:, None, None] * np.linalg.det(np.eye(2) + EPS),
+    phi = np.pi / (2 * np.sqrt(3)) / np.linalg.det(np.eye(2) + EPS)
+    np.testing.assert_allclose(avg, lat[None] * (frac / phi)[:, None, None],
                                rtol=0, atol=1e-9 * np.linalg.norm(lat))
-    # and within the lattice's area-fraction fluctuation, <= 1 %
-    assert np.abs(avg - lat).max() <= 0.01 * np.linalg.norm(lat)
+    # so it agrees within the lattice's area-fraction fluctuation ...
+    fluctuation = np.abs(frac / phi - 1).max()
+    assert np.abs(avg - lat).max() <= fluctuation * np.abs(lat).max() * (1 + 1e-9)
+    # ... which is <= 1 %, but for r_RVE = 4r: a shell of neighbour centres lies on its rim (1.2 %)
+    assert fluctuation <= (0.013 if factor == 4.0 else 0.01)
+
+
+def test_run_after_rebonding_uses_the_new_pairs():
+    """Replacing the pairs between runs rebuilds the kernels' lists (no stale indices)."""
+    a, s, x0 = strained_lattice(EPS, nx=10, ny=10)
+    dem.bond(a, 1e-6 * R)           # new pair arrays, re-referenced at the current positions
+    a.release()
+    s.run(5)
+    assert len(s.fpair) == a.n_pairs
+    assert np.all(np.isfinite(a.x))
