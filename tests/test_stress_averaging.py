@@ -4,8 +4,8 @@ import json
 import numba
 import numpy as np
 import pytest
-from scipy.integrate import quad
 
+from _quadrature import circle_rectangle_quadrature
 from dem import geometry, stress
 
 PHI_HEX = np.pi / (2 * np.sqrt(3))   # area fraction of a dense hexagonal disc lattice
@@ -46,18 +46,6 @@ def box_loop(x0, y0, x1, y1):
     return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
 
 
-def circle_rectangle_quadrature(c, R, x0, x1, y0, y1):
-    """Area of disc ∩ axis-aligned rectangle by 1-D quadrature of chord lengths."""
-    cx, cy = c
-    a, b = max(x0, cx - R), min(x1, cx + R)
-    kinks = [cx + s * np.sqrt(R * R - (y - cy) ** 2) for y in (y0, y1) for s in (-1, 1)
-             if abs(y - cy) < R]
-    kinks = [k for k in kinks if a < k < b]
-
-    def length(x):
-        h = np.sqrt(max(R * R - (x - cx) ** 2, 0.0))
-        return max(0.0, min(y1, cy + h) - max(y0, cy - h))
-    return quad(length, a, b, points=kinks or None, limit=400, epsabs=1e-15, epsrel=1e-12)[0]
 
 
 def brute_force_solid(x, r, points, R):
