@@ -29,38 +29,60 @@ def _cell_pairs(x, r, gap_max, cell, nx, ny, x0, y0):
     for p in range(n):
         order[fill[cid[p]]] = p
         fill[cid[p]] += 1
+    # particle data in cell order: the inner loop reads contiguous memory
+    xs = np.empty((n, 2))
+    rs = np.empty(n)
+    for q in range(n):
+        xs[q, 0] = x[order[q], 0]
+        xs[q, 1] = x[order[q], 1]
+        rs[q] = r[order[q]]
     cap = 8 * n + 16
     pi = np.empty(cap, np.int64)
     pj = np.empty(cap, np.int64)
     gap = np.empty(cap, np.float64)
     m = 0
-    for i in range(n):
-        cx = cid[i] % nx
-        cy = cid[i] // nx
-        for ey in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for ex in range(max(cx - 1, 0), min(cx + 2, nx)):
-                c = ey * nx + ex
-                for q in range(start[c], start[c + 1]):
-                    j = order[q]
-                    if j <= i:
+    for c in range(ncell):
+        cx = c % nx
+        cy = c // nx
+        for qa in range(start[c], start[c + 1]):
+            xa = xs[qa, 0]
+            ya = xs[qa, 1]
+            ra = rs[qa]
+            # half stencil: the rest of this cell, then the E, NW, N, NE cells
+            for k in range(5):
+                if k == 0:
+                    ex, ey, q0 = cx, cy, qa + 1
+                else:
+                    ex = cx + (1, -1, 0, 1)[k - 1]
+                    ey = cy + (0, 1, 1, 1)[k - 1]
+                    if ex < 0 or ex >= nx or ey >= ny:
                         continue
-                    dx = x[j, 0] - x[i, 0]
-                    dy = x[j, 1] - x[i, 1]
-                    g = np.sqrt(dx * dx + dy * dy) - r[i] - r[j]
+                    q0 = start[ey * nx + ex]
+                e = ey * nx + ex
+                for qb in range(q0, start[e + 1]):
+                    dx = xs[qb, 0] - xa
+                    dy = xs[qb, 1] - ya
+                    reach = ra + rs[qb] + gap_max
+                    d2 = dx * dx + dy * dy
+                    if reach > 0.0 and d2 > reach * reach:
+                        continue
+                    g = np.sqrt(d2) - ra - rs[qb]
                     if g <= gap_max:
                         if m == cap:
                             cap *= 2
                             pi = _grow(pi, cap)
                             pj = _grow(pj, cap)
                             gap = _growf(gap, cap)
-                        pi[m] = i
-                        pj[m] = j
+                        i = order[qa]
+                        j = order[qb]
+                        pi[m] = min(i, j)
+                        pj[m] = max(i, j)
                         gap[m] = g
                         m += 1
     pi = pi[:m]
     pj = pj[:m]
     gap = gap[:m]
-    # sort by (i, j): i is already ascending; sort j within each i block
+    # sort by (i, j)
     key = pi * n + pj
     o = np.argsort(key, kind="mergesort")
     return pi[o], pj[o], gap[o]
