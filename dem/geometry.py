@@ -335,3 +335,32 @@ def boundary_distance(points, loops):
         dy -= t * ey
         np.minimum(best, dx * dx + dy * dy, out=best)
     return np.sqrt(best)
+
+
+def boundary_samples(loops, spacing):
+    """Points along each loop every ``spacing`` [m] or less.
+
+    Returns
+    -------
+    points : (q, 2) ndarray
+        Samples [m], loop after loop, in the loop's order, starting at its first vertex.
+    loop_id : (q,) int ndarray
+    arc : (q,) ndarray
+        Arc length of each sample from its loop's first vertex [m].
+    perimeter : (L,) ndarray
+        Perimeter of each loop [m].
+    """
+    loops = [np.asarray(p, dtype=float) for p in loops]
+    pts, lid, arc, perim = [], [], [], []
+    for k, p in enumerate(loops):
+        q = np.roll(p, -1, axis=0)
+        seg = np.linalg.norm(q - p, axis=1)
+        s0 = np.concatenate([[0.0], np.cumsum(seg)])
+        m = np.maximum(np.ceil(seg / spacing).astype(np.int64), 1)
+        e = np.repeat(np.arange(len(p)), m)
+        t = (np.arange(m.sum()) - np.repeat(np.cumsum(m) - m, m)) / np.repeat(m, m)
+        pts.append(p[e] + t[:, None] * (q[e] - p[e]))
+        arc.append(s0[e] + t * seg[e])
+        lid.append(np.full(len(e), k))
+        perim.append(s0[-1])
+    return np.concatenate(pts), np.concatenate(lid), np.concatenate(arc), np.array(perim)
