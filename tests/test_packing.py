@@ -1,0 +1,223 @@
+"""dem.packing: quality of the packings (against the issue's bounds), determinism, errors, kernels."""
+import numpy as np
+import pytest
+
+from dem import packing as P
+from dem.packing_quality import fabric_anisotropy, packing_statistics
+
+CV = 0.25
+
+
+def square(side):
+    return [np.array([[0.0, 0.0], [side, 0.0], [side, side], [0.0, side]])]
+
+
+def arbitrary(scale=1.0, h=0.004):
+    """The paper's arbitrary shape (rectangle minus the tunnel circle), scaled; arc as a polyline."""
+    th = np.arcsin(0.85)
+    t = np.linspace(-th, th, int(np.ceil(2 * th / h)) + 1)
+    arc = np.array([-0.4, 0.0]) + np.column_stack([np.cos(t), np.sin(t)])
+    return [scale * np.vstack([arc, [[0.95, 0.85], [0.95, -0.85]]])]
+
+
+@pytest.fixture(scope="module")
+def small_square():
+    """The paper's square, 1 m x 1 m with the radius scaled alike (the packing is scale-free:
+    the same ~4 000 discs as 5 m with 40.6 mm)."""
+    loops = square(1.0)
+    x, r = P.pack(loops, 0.0406 / 5.0, CV, seed=3)
+    return x, r, packing_statistics(x, r, loops)
+
+
+@pytest.fixture(scope="module")
+def small_arbitrary():
+    """The paper's arbitrary shape at full size and radius (~8 500 discs, ~2 s)."""
+    loops = arbitrary(1.0)
+    x, r = P.pack(loops, 0.0051, CV, seed=5)
+    return x, r, packing_statistics(x, r, loops)
+
+
+CASES = ["small_square", "small_arbitrary"]
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_porosity(case, request):
+    assert request.getfixturevalue(case)[2]["porosity"] <= 0.10
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_radius_distribution(case, request):
+    rad = request.getfixturevalue(case)[2]["radius"]
+    assert abs(rad["cv"] - CV) <= 0.03
+    assert rad["min"] / rad["mean"] <= 0.45          # paper: 0.32 (no truncated tail)
+    assert rad["max"] / rad["mean"] >= 1.8           # paper: 2.2
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_coordination(case, request):
+    assert request.getfixturevalue(case)[2]["coordination_number"] >= 5.5
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_overlaps_and_boundary(case, request):
+    st = request.getfixturevalue(case)[2]
+    assert st["max_overlap_ratio"] <= 0.10
+    assert st["centres_outside"] == 0
+    assert st["max_protrusion_ratio"] <= 0.05
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_rattlers_and_isotropy(case, request):
+    st = request.getfixturevalue(case)[2]
+    assert st["rattler_fraction"] <= 0.01
+    assert st["fabric_anisotropy"] <= 0.05
+    # no preferred bond directions of higher order either (a lattice start gave six peaks, ~2.5)
+    assert st["direction_peak_ratio"] <= 1.4
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_boundary_covered(case, request):
+    st = request.getfixturevalue(case)[2]
+    assert st["boundary_covered"], st["largest_uncovered_stretch"]
+
+
+def test_mean_radius_close_to_request(small_square):
+    assert abs(small_square[2]["radius"]["mean"] / (0.0406 / 5.0) - 1.0) <= 0.05
+
+
+def test_deterministic():
+    loops = square(0.3)
+    a = P.pack(loops, 0.006, CV, seed=11)
+    b = P.pack(loops, 0.006, CV, seed=11)
+    c = P.pack(loops, 0.006, CV, seed=12)
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert not np.array_equal(a[1], c[1])
+
+
+def test_domain_with_hole_either_orientation():
+    outer = square(0.4)[0]
+    t = np.linspace(0, 2 * np.pi, 120, endpoint=False)
+    hole = np.column_stack([0.2 + 0.08 * np.cos(t), 0.2 + 0.08 * np.sin(t)])    # counter-clockwise
+    loops = [outer[::-1], hole]                                                  # outer clockwise
+    x, r = P.pack(loops, 0.006, CV, seed=2)
+    st = packing_statistics(x, r, loops)
+    assert np.all(np.linalg.norm(x - 0.2, axis=1) > 0.08)
+    assert st["centres_outside"] == 0 and st["max_protrusion_ratio"] <= 0.05
+    assert st["porosity"] <= 0.12 and st["max_overlap_ratio"] <= 0.10
+
+
+# ------------------------------------------------------------ errors
+@pytest.mark.parametrize("loops, word", [
+    ([np.array([[0, 0], [1, 1], [1, 0], [0, 1]], float)], "self-intersecting"),
+    ([np.array([[0, 0], [1, 0], [2, 0]], float)], "open"),
+    ([np.array([[0, 0], [1, 0]], float)], "open"),
+    ([square(1.0)[0], square(0.2)[0] + 2.0], "outside"),
+    ([square(1.0)[0], square(0.5)[0] + 0.7], "intersect"),
+    ([square(1.0)[0], np.array([[0, 0], [1, 0], [np.nan, 1]])], "finite"),
+    ("not loops", "loops"),
+])
+def test_bad_loops(loops, word):
+    with pytest.raises(ValueError, match="loops") as err:
+        P.pack(loops, 0.01, CV)
+    assert word in str(err.value)
+
+
+@pytest.mark.parametrize("radius", [0.3, 0.0, -1.0, np.inf])
+def test_bad_mean_radius(radius):
+    with pytest.raises(ValueError, match="mean_radius"):
+        P.pack(square(1.0), radius, CV)
+
+
+@pytest.mark.parametrize("cv", [-0.1, 0.61, np.nan])
+def test_bad_cv(cv):
+    with pytest.raises(ValueError, match="cv"):
+        P.pack(square(1.0), 0.01, cv)
+
+
+def test_too_many_discs():
+    with pytest.raises(ValueError, match="mean_radius"):
+        P.pack(square(1000.0), 1e-4, CV)                 # ~3e13 discs: no memory holds that
+    with pytest.raises(ValueError, match="max_discs"):
+        P.pack(square(1.0), 0.005, CV, max_discs=1000)
+
+
+# ------------------------------------------------- kernels vs numpy
+def test_radius_sample_statistics():
+    rho = P.radius_sample(20000, 0.25, np.random.default_rng(0))
+    assert abs(rho.mean() - 1) < 1e-12
+    assert abs(rho.std() / rho.mean() - 0.25) < 0.005
+    lo, hi = P._bounds(0.25)                       # the truncation: 0.32 and 2.2 x mean at cv 0.254
+    assert lo <= rho.min() < 0.40 and 2.0 < rho.max() <= hi
+
+
+def test_inside_kernel_matches_reference():
+    loops = P.prepare_loops(arbitrary(1.0, 0.05) + [square(0.1)[0] + [0.7, 0.0]])
+    a, b, _ = P.segments(loops)
+    p = np.random.default_rng(1).uniform(-0.2, 1.0, (500, 2))
+    assert np.array_equal(P.inside_kernel(p, a, b), P.inside_reference(p, a, b))
+
+
+def test_crossing_kernel_matches_reference():
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        loops = P.prepare_loops([square(1.0)[0]]) + [rng.uniform(0, 1, (5, 2))]
+        a, b, lid = P.segments(loops)
+        ends = P._loop_ends(loops)
+        assert P.crossing_kernel(a, b, lid, ends) == P.crossing_reference(a, b, lid, ends)
+
+
+def test_boundary_kernel_matches_reference():
+    loops = P.prepare_loops(arbitrary(1.0, 0.05))
+    grid = P.BoundaryGrid(loops, 0.05)
+    p = np.random.default_rng(3).uniform(-0.1, 1.0, (800, 2))
+    s, d = grid.signed_distance(p)
+    s_ref, d_ref = P.boundary_reference(p, grid)
+    ok = np.abs(s_ref) < 0.05
+    assert np.all(np.isfinite(s[ok]))
+    np.testing.assert_allclose(s[ok], s_ref[ok], atol=1e-12)
+    np.testing.assert_allclose(d[ok], d_ref[ok], atol=1e-9)
+    assert np.array_equal(s_ref > 0, P.inside_reference(p, grid.a, grid.b))
+
+
+def _random_discs(n=300, seed=4):
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0, 1, (n, 2))
+    r = rng.uniform(0.02, 0.05, n)
+    pi, pj, _ = P.pairs_within_gap(x, r, 0.02)
+    return x, r, pi, pj, rng
+
+
+def test_separate_kernel_matches_reference():
+    x, r, pi, pj, _ = _random_discs()
+    want, big_ref = P.separate_reference(x, r, pi, pj, 1.2)
+    got = x.copy()
+    big = P.separate_kernel(got, r, pi, pj, 1.2)
+    np.testing.assert_allclose(got, want, atol=1e-14)
+    assert big == pytest.approx(big_ref, abs=1e-14)
+
+
+def test_regular_triangulation_of_a_lattice():
+    from dem.lattice import hexagonal_lattice
+    x = hexagonal_lattice(12, 12, 0.01) + np.random.default_rng(0).uniform(-1e-5, 1e-5, (144, 2))
+    tri = P.regular_triangles(x, np.full(144, 0.01))
+    e = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    e = np.unique(e, axis=0)
+    length = np.linalg.norm(x[e[:, 1]] - x[e[:, 0]], axis=1)
+    interior = np.count_nonzero(np.abs(length - 0.02) < 1e-4)
+    assert interior >= 0.95 * (3 * 144 - 3 * 12 - 3 * 12)
+
+
+def test_direction_peak_ratio_sees_six_fold_order():
+    from dem.packing_quality import direction_peak_ratio
+    t = np.linspace(0, np.pi, 3, endpoint=False)
+    hexagonal = np.column_stack([np.cos(t), np.sin(t)])
+    assert fabric_anisotropy(hexagonal) < 1e-12                # invisible to the fabric tensor
+    assert direction_peak_ratio(np.repeat(hexagonal, 100, axis=0)) == pytest.approx(12.0)
+    a = np.random.default_rng(0).uniform(0, np.pi, 20000)
+    assert direction_peak_ratio(np.column_stack([np.cos(a), np.sin(a)])) < 1.1
+
+
+def test_fabric_anisotropy():
+    t = np.linspace(0, np.pi, 6, endpoint=False)
+    assert fabric_anisotropy(np.column_stack([np.cos(t), np.sin(t)])) < 1e-12
+    assert fabric_anisotropy(np.array([[1.0, 0.0], [1.0, 0.0]])) == pytest.approx(1.0)
