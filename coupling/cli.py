@@ -6,6 +6,7 @@ Exit status: 0 done, 2 bad input (one message on stderr, no traceback),
 import argparse
 import json
 import sys
+from pathlib import Path
 
 
 class InputError(Exception):
@@ -22,12 +23,15 @@ def _int_list(text, name):
     return values
 
 
+BENCH_SIZES = {"dem": "4000,16000,64000,256000", "packing": "10000,100000,1000000"}
+
+
 def _bench(args):
     import numba
 
-    if args.name != "dem":
-        raise InputError(f"bench: unknown benchmark {args.name!r} (available: dem)")
-    sizes = _int_list(args.sizes, "--sizes")
+    if args.name not in BENCH_SIZES:
+        raise InputError(f"bench: unknown benchmark {args.name!r} (available: {', '.join(BENCH_SIZES)})")
+    sizes = _int_list(args.sizes or BENCH_SIZES[args.name], "--sizes")
     if args.threads is not None and not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
         raise InputError(f"--threads: expected 1..{numba.config.NUMBA_NUM_THREADS} "
                          f"(this machine's numba threads), got {args.threads}")
@@ -35,11 +39,42 @@ def _bench(args):
         raise InputError(f"--steps: expected a positive number of steps, got {args.steps}")
     if args.repeat < 1:
         raise InputError(f"--repeat: expected a positive number of repetitions, got {args.repeat}")
-    from dem.benchmark import bench_dem
-
+    if args.threads is not None:
+        numba.set_num_threads(args.threads)
     for n in sizes:
-        print(json.dumps(bench_dem(n, steps=args.steps, threads=args.threads, repeat=args.repeat)),
-              flush=True)
+        if args.name == "dem":
+            from dem.benchmark import bench_dem
+            row = bench_dem(n, steps=args.steps, threads=args.threads, repeat=args.repeat)
+        else:
+            from .pack import bench_packing
+            row = bench_packing(n)
+        print(json.dumps(row), flush=True)
+    return 0
+
+
+def _load(path):
+    from .scene import SceneError, load_scene
+
+    try:
+        return load_scene(path)
+    except SceneError as e:
+        raise InputError(str(e)) from None
+
+
+def _pack(args):
+    from .output import OutputError
+    from .pack import default_out, pack_scene, table1
+
+    scene = _load(args.scene)
+    out = Path(args.out) if args.out else default_out(scene)
+    try:
+        stats = pack_scene(scene, out)
+    except ValueError as e:          # the packing refused the domain or the radii
+        raise InputError(str(e)) from None
+    except OutputError as e:
+        raise InputError(str(e)) from None
+    print(table1(stats, scene["name"]))
+    print(f"wrote {out}/packing.json, packing.vtp, radius_histogram.png, contact_directions.png")
     return 0
 
 
@@ -47,9 +82,15 @@ def build_parser():
     p = argparse.ArgumentParser(prog="insitu", description=(
         "Virgin-stress installation in DEM subdomains of continuum rock models."))
     sub = p.add_subparsers(dest="command", required=True)
+    k = sub.add_parser("pack", help="pack the scene's [domain] as given and report the packing's quality")
+    k.add_argument("scene", help="scene file (TOML)")
+    k.add_argument("--out", default=None, help="output folder (default out/<scene name>)")
+    k.set_defaults(func=_pack)
     b = sub.add_parser("bench", help="run a benchmark, print one JSON object a line")
-    b.add_argument("name", help="benchmark: dem")
-    b.add_argument("--sizes", default="4000,16000,64000,256000", help="particle counts, comma-separated")
+    b.add_argument("name", help="benchmark: dem | packing")
+    b.add_argument("--sizes", default=None,
+                   help="particle counts, comma-separated (dem: 4000,16000,64000,256000; "
+                        "packing: 10000,100000,1000000)")
     b.add_argument("--steps", type=int, default=None, help="steps timed per size (default: ~3e7 particle-steps)")
     b.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
     b.add_argument("--repeat", type=int, default=3, help="timed repetitions, the fastest reported (default 3)")

@@ -32,3 +32,47 @@ def test_bad_input_exits_2_with_one_message():
         assert p.returncode == 2, (args, p.stderr)
         assert key in p.stderr and "Traceback" not in p.stderr
         assert p.stdout == ""
+
+
+EXAMPLES = __import__("pathlib").Path(__file__).parent.parent / "examples"
+PACKING_KEYS = {"n_particles", "porosity", "coordination_number", "radius", "max_overlap_ratio",
+                "max_protrusion_ratio", "rattler_fraction", "fabric_anisotropy", "seconds"}
+
+
+def test_pack_writes_the_packing_and_its_quality(tmp_path):
+    out = tmp_path / "sq"
+    p = insitu("pack", str(EXAMPLES / "paper-square.toml"), "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    assert "Coordination number" in p.stdout and "Porosity" in p.stdout
+    stats = json.loads((out / "packing.json").read_text())
+    assert PACKING_KEYS <= set(stats)
+    assert set(stats["radius"]) == {"mean", "std", "cv", "min", "max"}
+    # the paper's Table 1 figures for this domain, within the bounds
+    assert stats["porosity"] <= 0.10 and stats["coordination_number"] >= 5.5
+    assert abs(stats["radius"]["cv"] - 0.25) <= 0.03
+    for name in ("packing.vtp", "radius_histogram.png", "contact_directions.png"):
+        assert (out / name).stat().st_size > 1000
+    import pyvista
+    mesh = pyvista.read(out / "packing.vtp")
+    assert mesh.n_points == stats["n_particles"]
+    assert abs(float(mesh.point_data["radius"].mean()) - stats["radius"]["mean"]) < 1e-12
+
+
+def test_pack_refuses_a_bad_domain_naming_the_key(tmp_path):
+    scene = (EXAMPLES / "paper-square.toml").read_text().replace(
+        "polygon = [[-2.5, -2.5], [2.5, -2.5], [2.5, 2.5], [-2.5, 2.5]]",
+        "polygon = [[-2.5, -2.5], [2.5, 2.5], [2.5, -2.5], [-2.5, 2.5]]")     # a bow tie
+    f = tmp_path / "bad.toml"
+    f.write_text(scene)
+    p = insitu("pack", str(f), "--out", str(tmp_path / "o"))
+    assert p.returncode == 2
+    assert p.stderr.startswith("insitu: domain.polygon:") and "self-intersecting" in p.stderr
+    assert "Traceback" not in p.stderr and not (tmp_path / "o").exists()
+
+
+def test_bench_packing_prints_json():
+    p = insitu("bench", "packing", "--sizes", "2000")
+    assert p.returncode == 0, p.stderr
+    row = json.loads(p.stdout)
+    assert set(row) == {"bench", "particles", "seconds", "particles_per_s"}
+    assert row["bench"] == "packing" and 1800 <= row["particles"] <= 2200

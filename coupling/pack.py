@@ -1,0 +1,102 @@
+"""``insitu pack``: pack a scene's domain as given and report the packing's quality."""
+import re
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dem.neighbours import pairs_within_gap
+from dem.packing import pack
+from dem.packing_quality import packing_statistics
+
+from .output import (output_folder, plot_contact_directions, plot_radius_histogram, write_json,
+                     write_particles_vtp)
+from .scene import domain_loops
+
+
+def pack_scene(scene, out):
+    """Pack ``[domain]`` with ``[particles]``; write packing.json, packing.vtp and two PNGs.
+
+    Parameters
+    ----------
+    scene : dict
+        A validated scene (:func:`coupling.scene.load_scene`).
+    out : path
+        Output folder, replaced whole when the files are complete.
+
+    Returns
+    -------
+    dict
+        The content of packing.json.
+    """
+    loops = domain_loops(scene)
+    p = scene["particles"]
+    t0 = time.perf_counter()
+    try:
+        x, r = pack(loops, p["mean_radius"], p["cv"], seed=p["seed"])
+    except ValueError as e:
+        raise ValueError(scene_names(str(e))) from None
+    seconds = time.perf_counter() - t0
+    tol = scene["contact"]["tolerance"]
+    stats = packing_statistics(x, r, loops, tolerance_fraction=tol)
+    stats["seconds"] = seconds
+    pi, pj, _ = pairs_within_gap(x, r, tol * r.min())
+    with output_folder(out) as stage:
+        write_json(stage / "packing.json", stats)
+        write_particles_vtp(stage / "packing.vtp", x, r)
+        plot_radius_histogram(stage / "radius_histogram.png", r, title=f"{scene['name']}: radii")
+        plot_contact_directions(stage / "contact_directions.png", x, pi, pj,
+                                title=f"{scene['name']}: bond directions")
+    return stats
+
+
+def scene_names(message):
+    """Name the scene's keys in a packing error: loops[0] -> domain.polygon, loops[k] -> domain.holes[k-1]."""
+    message = re.sub(r"loops\[(\d+)\]", lambda m: "domain.polygon" if m.group(1) == "0"
+                     else f"domain.holes[{int(m.group(1)) - 1}]", message)
+    message = re.sub(r"^mean_radius", "particles.mean_radius", message)
+    return re.sub(r"^cv:", "particles.cv:", message)
+
+
+def table1(stats, name):
+    """The statistics in the layout of the paper's Table 1 (a text block)."""
+    rad = stats["radius"]
+    rows = [
+        ("Number of particles", f"{stats['n_particles']:d}"),
+        ("Mean radius (mm)", f"{rad['mean'] * 1e3:.2f}"),
+        ("Standard deviation (mm)", f"{rad['std'] * 1e3:.2f}"),
+        ("Coefficient of variation - CV", f"{rad['cv']:.3f}"),
+        ("Minimum radius (mm)", f"{rad['min'] * 1e3:.2f}"),
+        ("Maximum radius (mm)", f"{rad['max'] * 1e3:.2f}"),
+        ("Porosity", f"{stats['porosity']:.3f}"),
+        ("Coordination number", f"{stats['coordination_number']:.2f}"),
+        ("Max overlap / smaller radius", f"{stats['max_overlap_ratio']:.3f}"),
+        ("Max protrusion / radius", f"{stats['max_protrusion_ratio']:.3f}"),
+        ("Rattlers (< 2 bonds)", f"{stats['rattler_fraction']:.4f}"),
+        ("Fabric anisotropy", f"{stats['fabric_anisotropy']:.4f}"),
+        ("Packing time (s)", f"{stats['seconds']:.2f}"),
+    ]
+    width = max(len(a) for a, _ in rows)
+    lines = [f"{'Description':<{width}}  {name}"] + [f"{a:<{width}}  {b}" for a, b in rows]
+    return "\n".join(lines)
+
+
+def default_out(scene):
+    """``out/<scene name>``."""
+    return Path("out") / scene["name"]
+
+
+def bench_packing(n, seed=0):
+    """Time packing ~n discs in a unit square (mean radius chosen for n at porosity 0.1).
+
+    Returns a JSON-ready dict: ``bench, particles, seconds, particles_per_s``.
+    """
+    side = 1.0
+    cv = 0.25
+    mean_r = np.sqrt(0.9 * side * side / (np.pi * n * (1 + cv * cv)))
+    loops = [np.array([[0, 0], [side, 0], [side, side], [0, side]], float)]
+    t0 = time.perf_counter()
+    x, r = pack(loops, mean_r, cv, seed=seed)
+    seconds = time.perf_counter() - t0
+    return {"bench": "packing", "particles": int(len(r)), "seconds": float(f"{seconds:.6g}"),
+            "particles_per_s": float(f"{len(r) / seconds:.4g}")}
