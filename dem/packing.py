@@ -934,7 +934,7 @@ def pack(loops, mean_radius, cv, seed=0, *, max_discs=None, grow_sweeps=40, fit_
                            outer=fit_rounds, steps=fit_steps)
     for _ in range(3):                          # a long stretch may need more than one disc
         n_before = len(r)
-        x, r = packing_fit.fill_boundary_gaps(x, r, grid, (pts, loop_id, spacing), lo, hi, 1.2 * hi)
+        x, r = packing_fit.fill_boundary_gaps(x, r, grid, (pts, loop_id, spacing), lo, hi, 0.8 * hi)
         if len(r) == n_before:
             break
     r = _trim_overlaps(x, r, 0.09)
@@ -965,3 +965,17 @@ def _snap_to_boundary(x, r, grid, limit, reach=0.3):
     s_new, _ = grid.signed_distance(x[move])
     undo |= s_new - r[move] < -1e-3 * r[move]          # pushed through another wall (corners)
     x[move[undo]] = old[undo]
+    # where the move overlapped a neighbour: shrink by the gap and move by twice the gap instead,
+    # so the disc touches the boundary and its inner side stays where it was
+    retry = move[undo]
+    if len(retry):
+        old_r = r[retry].copy()
+        x[retry] -= 2.0 * gap[retry, None] * d[retry]
+        r[retry] -= gap[retry]
+        pi, pj, g = pairs_within_gap(x, r, 0.0)
+        bad = -g > limit * np.minimum(r[pi], r[pj])
+        back = np.isin(retry, np.concatenate([pi[bad], pj[bad]])) | (r[retry] < 0.9 * old_r)
+        s_new, _ = grid.signed_distance(x[retry])
+        back |= s_new - r[retry] < -1e-3 * r[retry]
+        x[retry[back]] = old[undo][back]
+        r[retry[back]] = old_r[back]

@@ -42,6 +42,8 @@ W_RADIUS = 0.2
 DAMP = 0.3
 #: corners sharper than this get a bisector chain [rad]
 CORNER_ANGLE = np.radians(150.0)
+#: uncovered boundary stretches left to the gap filling rather than to another round of the fit
+FEW_GAPS = 2
 
 
 def sharp_corners(loops, max_angle=CORNER_ANGLE, reach=64):
@@ -278,7 +280,7 @@ def fill_boundary_gaps(x, r, grid, samples, lo, hi, limit, overlap=0.09):
 
 
 def fit(x, r, target, grid, mesh, boundary_samples, lo, hi, r_mean, corners,
-        outer=3, steps=2, iterations=100, extra=2):
+        outer=3, steps=2, iterations=100, extra=3):
     """Fit centres and radii so that triangulation neighbours touch (see module docstring).
 
     Parameters
@@ -320,6 +322,7 @@ def fit(x, r, target, grid, mesh, boundary_samples, lo, hi, r_mean, corners,
     tol = 0.2 * lo
     # discs recruited for uncovered stretches: each touches the boundary at its stretch
     f_id, f_p, f_n = np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros((0, 2))
+    last_runs, idle = np.inf, 0
     for k in range(outer + extra):
         s, _ = grid.signed_distance(x)
         ei, ej, rim = mesh(x, r, s)
@@ -334,8 +337,11 @@ def fit(x, r, target, grid, mesh, boundary_samples, lo, hi, r_mean, corners,
             f_id, f_p, f_n = new_index[f_id[ok]], f_p[ok], f_n[ok]
             x, r, target = np.ascontiguousarray(x[keep]), r[keep], target[keep]
         runs, owner = uncovered_runs(x, r, pts, loop_id, tol, 1.2 * hi, spacing)
-        if k >= outer - 1 and np.all(keep) and not runs:
-            break                     # nothing removed, boundary covered: the fit stands
+        idle = idle + 1 if len(runs) >= last_runs else 0
+        stuck = idle >= 2                        # recruiting covered nothing more twice: leave it to the filling
+        last_runs = len(runs)
+        if k >= outer - 1 and np.all(keep) and (len(runs) <= FEW_GAPS or stuck):
+            break                     # nothing removed, (almost) covered: the gap filling does the rest
         for run in runs:
             mid = run[len(run) // 2]
             o = owner[mid]
