@@ -163,6 +163,11 @@ class Assembly:
         """Number of stored pairs (bonds, broken bonds and candidate contacts)."""
         return len(self.pi)
 
+    def normal_displacement(self):
+        """u_n = |x_j - x_i| - r_i - r_j - g0 per pair [m] (tension positive)."""
+        d = np.linalg.norm(self.x[self.pj] - self.x[self.pi], axis=1)
+        return d - self.r[self.pi] - self.r[self.pj] - self.g0
+
     @property
     def n_bonds(self):
         """Number of intact bonds."""

@@ -127,8 +127,7 @@ class ExplicitSolver:
         old_key = a.pi * n + a.pj
         keep = a.state == BONDED
         if len(old_key):   # broken bonds stay while they are near contact
-            d = np.linalg.norm(a.x[a.pj] - a.x[a.pi], axis=1)
-            keep |= d - a.r[a.pi] - a.r[a.pj] - a.g0 < self.skin
+            keep |= a.normal_displacement() < self.skin
         key = np.union1d(ci * n + cj, old_key[keep])
         if len(old_key):
             idx = np.minimum(np.searchsorted(old_key, key), len(old_key) - 1)
@@ -277,8 +276,7 @@ class ExplicitSolver:
                          np.sum(a.inertia * a.omega ** 2))
         if a.n_pairs == 0:
             return ke, 0.0
-        d = np.linalg.norm(a.x[a.pj] - a.x[a.pi], axis=1)
-        un = d - a.r[a.pi] - a.r[a.pj] - a.g0
+        un = a.normal_displacement()
         eng = (a.state == BONDED) | (un < 0)
         pe = 0.5 * float(np.sum(np.where(eng, self.law.kn * un ** 2 + self.law.kt * a.ut ** 2, 0.0)))
         return ke, pe

@@ -20,9 +20,7 @@ def engaged_pairs(assembly):
     a = assembly
     if a.n_pairs == 0:
         return np.zeros(0, bool)
-    d = np.linalg.norm(a.x[a.pj] - a.x[a.pi], axis=1)
-    un = d - a.r[a.pi] - a.r[a.pj] - a.g0
-    return (a.state == BONDED) | (un < 0.0)
+    return (a.state == BONDED) | (a.normal_displacement() < 0.0)
 
 
 def pair_geometry(x, r, pi, pj):

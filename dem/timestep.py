@@ -93,20 +93,6 @@ def _no_pair_bound(assembly, law):
     return 6.0 * max(2.0 * law.kn / m, 6.0 * law.kt / m)
 
 
-def highest_mode(assembly, law, damping):
-    """omega_max [rad/s] of the linearised network and that mode's damping ratio.
-
-    For reporting; the time step itself comes from :func:`stable_time_step`.
-    """
-    k, c = _scaled_matrices(assembly, law, damping)
-    if k is None:
-        return float(np.sqrt(_no_pair_bound(assembly, law))), float(damping.xi_n)
-    lam, phi = _top_eigenpair(k)
-    omega = np.sqrt(max(lam, 0.0))
-    zeta = float(phi @ (c @ phi)) / (2.0 * omega) if omega > 0 else 0.0
-    return float(omega), zeta
-
-
 def _solve_quadratic(a, b):
     """Positive root of a dt^2 + b dt = 1."""
     return 2.0 / (b + np.sqrt(b * b + 4.0 * a))
