@@ -69,9 +69,7 @@ def _pack(args):
     out = Path(args.out) if args.out else default_out(scene)
     try:
         stats = pack_scene(scene, out)
-    except ValueError as e:          # the packing refused the domain or the radii
-        raise InputError(str(e)) from None
-    except OutputError as e:
+    except (ValueError, OutputError) as e:     # domain or radii refused; folder not writable
         raise InputError(str(e)) from None
     print(table1(stats, scene["name"]))
     print(f"wrote {out}/packing.json, packing.vtp, radius_histogram.png, contact_directions.png")

@@ -4,27 +4,19 @@
 arcs given as fine polylines) with discs of a requested mean radius and
 coefficient of variation, reproducibly from a seed. Three steps:
 
-1. **Growth with relaxation.** Radii are drawn from a truncated log-normal
-   distribution (stratified, so the sample hits the requested CV), assigned
-   at random to the nodes of a jittered, randomly rotated hexagonal lattice
-   cropped to the domain, and grown to an area fraction of about 0.8 while
-   overlaps and protrusions through the boundary are relaxed away (Jacobi
-   projections). The disc sizes sort the neighbourhoods: large discs gather
-   many neighbours, small ones few.
-2. **Weighted triangulation.** The regular (power) triangulation of the
-   discs, from the lower convex hull of the lifted points
-   ``(x, y, |x|^2 - r^2)``; triangles whose power centre lies outside the
-   domain are dropped. Its edges are the future bonds, like the edges of the
-   background mesh in mesh-based packings, and the discs on the rim of the
-   triangulation are the boundary discs.
-3. **Tangency fit.** Positions and radii are adjusted (Jacobi projections
-   on the constraints ``|x_j - x_i| = r_i + r_j`` over the edges,
-   ``distance to boundary = r`` for the boundary discs, no overlap of the
-   other neighbours, no protrusion, and a weak pull of each radius towards
-   its drawn size), re-triangulating a few times. All triangles then hold
-   three (nearly) touching discs, so the coordination approaches the mean
-   valence 6 of a triangulation and the porosity that of the interstices
-   (about 0.09).
+1. **Start.** Radii are drawn from a truncated log-normal distribution
+   (stratified, so the sample hits the requested CV) and placed on a
+   polycrystalline hexagonal lattice (random Voronoi grains, each with its
+   own orientation): even spacing without a global bond direction. The
+   smallest radii are swapped onto the places of the corner chains.
+2. **Growth with relaxation** of overlaps and protrusions (Jacobi
+   projections).
+3. **Tangency fit** (:mod:`dem.packing_fit`): all centres and radii at once
+   by damped Gauss-Newton on the regular (power) triangulation's edges, the
+   boundary and the corner chains, then gap filling, an overlap trim and a
+   snap of near-boundary discs. All triangles hold three (nearly) touching
+   discs, so the coordination approaches the triangulation's mean valence
+   of 6 and the porosity that of the interstices (about 0.09).
 
 Every numba kernel has a pure-numpy reference (``*_reference``) used by the
 tests. No global state; the same seed gives bit-identical output.
@@ -58,7 +50,6 @@ __all__ = [
     "regular_triangles",
 ]
 
-GROW_START = 0.6           # radii start the growth at this fraction of their drawn size
 POROSITY_GUESS = 0.09        # sets the disc count from the domain area
 CV_MAX = 0.6
 MIN_DISCS = 20
@@ -762,14 +753,6 @@ def _mesh(x, r, grid, near, peel=0.25, passes=1):
     return ei, ej, rim
 
 
-def _others(x, r, ei, ej, skin):
-    """Near pairs that are not triangulation edges (checked for overlap only)."""
-    pi, pj, _ = pairs_within_gap(x, r, skin)
-    n = len(x)
-    other = ~np.isin(pi * n + pj, ei * n + ej, assume_unique=True)
-    return pi[other], pj[other]
-
-
 # ----------------------------------------------------- the steps
 def _grain_lattice(loops, grid, n, rng, grain=6.0):
     """About ``n`` points of a polycrystalline hexagonal lattice inside the domain, in row order.
@@ -926,7 +909,7 @@ def pack(loops, mean_radius, cv, seed=0, *, max_discs=None, grow_sweeps=40, fit_
     rho = radius_sample(len(x), min(cv * cv_boost, CV_MAX), rng)
     corners = packing_fit.sharp_corners(loops)
     rho = _small_at_corners(x, rho, corners, lo, hi, r0)
-    r = _grow(x, rho, grid, r0, 0.93, grow_sweeps, start=GROW_START)
+    r = _grow(x, rho, grid, r0, 0.93, grow_sweeps)
     spacing = 0.25 * lo
     pts, loop_id, _, _ = boundary_samples(loops, spacing)
     x, r = packing_fit.fit(x, r, rho * r0, grid, lambda x_, r_, s_: _mesh(x_, r_, grid, np.isfinite(s_)),
@@ -959,11 +942,7 @@ def _snap_to_boundary(x, r, grid, limit, reach=0.3):
         return
     old = x[move].copy()
     x[move] -= gap[move, None] * d[move]
-    pi, pj, g = pairs_within_gap(x, r, 0.0)
-    bad = -g > limit * np.minimum(r[pi], r[pj])
-    undo = np.isin(move, np.concatenate([pi[bad], pj[bad]]))
-    s_new, _ = grid.signed_distance(x[move])
-    undo |= s_new - r[move] < -1e-3 * r[move]          # pushed through another wall (corners)
+    undo = _spoiled(x, r, grid, move, limit)
     x[move[undo]] = old[undo]
     # where the move overlapped a neighbour: shrink by the gap and move by twice the gap instead,
     # so the disc touches the boundary and its inner side stays where it was
@@ -972,10 +951,15 @@ def _snap_to_boundary(x, r, grid, limit, reach=0.3):
         old_r = r[retry].copy()
         x[retry] -= 2.0 * gap[retry, None] * d[retry]
         r[retry] -= gap[retry]
-        pi, pj, g = pairs_within_gap(x, r, 0.0)
-        bad = -g > limit * np.minimum(r[pi], r[pj])
-        back = np.isin(retry, np.concatenate([pi[bad], pj[bad]])) | (r[retry] < 0.9 * old_r)
-        s_new, _ = grid.signed_distance(x[retry])
-        back |= s_new - r[retry] < -1e-3 * r[retry]
+        back = _spoiled(x, r, grid, retry, limit) | (r[retry] < 0.9 * old_r)
         x[retry[back]] = old[undo][back]
         r[retry[back]] = old_r[back]
+
+
+def _spoiled(x, r, grid, ids, limit):
+    """Which of the discs ``ids`` overlap a neighbour by more than ``limit`` or poke through a wall."""
+    pi, pj, g = pairs_within_gap(x, r, 0.0)
+    bad = -g > limit * np.minimum(r[pi], r[pj])
+    out = np.isin(ids, np.concatenate([pi[bad], pj[bad]]))
+    s, _ = grid.signed_distance(x[ids])
+    return out | (s - r[ids] < -1e-3 * r[ids])          # pushed through another wall (corners)
