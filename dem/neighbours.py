@@ -8,7 +8,7 @@ import numba
 import numpy as np
 
 
-@numba.njit(cache=True)
+@numba.njit(parallel=True, cache=True)
 def _cell_pairs(x, r, gap_max, cell, nx, ny, x0, y0):
     """Pairs (i < j) with gap |xj - xi| - ri - rj <= gap_max, sorted by (i, j)."""
     n = x.shape[0]
@@ -36,14 +36,32 @@ def _cell_pairs(x, r, gap_max, cell, nx, ny, x0, y0):
         xs[q, 0] = x[order[q], 0]
         xs[q, 1] = x[order[q], 1]
         rs[q] = r[order[q]]
-    cap = 8 * n + 16
-    pi = np.empty(cap, np.int64)
-    pj = np.empty(cap, np.int64)
-    gap = np.empty(cap, np.float64)
+    # two passes over the rows of cells, each row on one thread: count, then
+    # write at the row's offset (the output order does not depend on threads)
+    count = np.zeros(ny + 1, np.int64)
+    dummy_i = np.empty(0, np.int64)
+    dummy_g = np.empty(0, np.float64)
+    for cy in numba.prange(ny):
+        count[cy + 1] = _scan_row(cy, nx, ny, start, xs, rs, order, gap_max, 0, dummy_i, dummy_i, dummy_g,
+                                  False)
+    for cy in range(ny):
+        count[cy + 1] += count[cy]
+    m = count[ny]
+    pi = np.empty(m, np.int64)
+    pj = np.empty(m, np.int64)
+    gap = np.empty(m, np.float64)
+    for cy in numba.prange(ny):
+        _scan_row(cy, nx, ny, start, xs, rs, order, gap_max, count[cy], pi, pj, gap, True)
+    return _sorted_pairs(pi, pj, gap, n)
+
+
+@numba.njit(cache=True)
+def _scan_row(cy, nx, ny, start, xs, rs, order, gap_max, at, pi, pj, gap, write):
+    """Pairs found from the cells of row ``cy`` (half stencil); written from ``at`` if ``write``."""
+    cy = np.int64(cy)             # a prange index may arrive unsigned
     m = 0
-    for c in range(ncell):
-        cx = c % nx
-        cy = c // nx
+    for cx in range(nx):
+        c = cy * nx + cx
         for qa in range(start[c], start[c + 1]):
             xa = xs[qa, 0]
             ya = xs[qa, 1]
@@ -68,38 +86,46 @@ def _cell_pairs(x, r, gap_max, cell, nx, ny, x0, y0):
                         continue
                     g = np.sqrt(d2) - ra - rs[qb]
                     if g <= gap_max:
-                        if m == cap:
-                            cap *= 2
-                            pi = _grow(pi, cap)
-                            pj = _grow(pj, cap)
-                            gap = _growf(gap, cap)
-                        i = order[qa]
-                        j = order[qb]
-                        pi[m] = min(i, j)
-                        pj[m] = max(i, j)
-                        gap[m] = g
+                        if write:
+                            i = order[qa]
+                            j = order[qb]
+                            pi[at + m] = min(i, j)
+                            pj[at + m] = max(i, j)
+                            gap[at + m] = g
                         m += 1
-    pi = pi[:m]
-    pj = pj[:m]
-    gap = gap[:m]
-    # sort by (i, j)
-    key = pi * n + pj
-    o = np.argsort(key, kind="mergesort")
-    return pi[o], pj[o], gap[o]
+    return m
 
 
 @numba.njit(cache=True)
-def _grow(a, cap):
-    b = np.empty(cap, a.dtype)
-    b[: a.shape[0]] = a
-    return b
-
-
-@numba.njit(cache=True)
-def _growf(a, cap):
-    b = np.empty(cap, a.dtype)
-    b[: a.shape[0]] = a
-    return b
+def _sorted_pairs(pi, pj, gap, n):
+    """The pairs sorted by (i, j): counting sort on i, insertion sort of each (short) run of j."""
+    m = pi.shape[0]
+    start = np.zeros(n + 1, np.int64)
+    for k in range(m):
+        start[pi[k] + 1] += 1
+    for i in range(n):
+        start[i + 1] += start[i]
+    fill = start[:-1].copy()
+    si = np.empty(m, np.int64)
+    sj = np.empty(m, np.int64)
+    sg = np.empty(m, np.float64)
+    for k in range(m):
+        q = fill[pi[k]]
+        fill[pi[k]] += 1
+        si[q] = pi[k]
+        sj[q] = pj[k]
+        sg[q] = gap[k]
+    for i in range(n):
+        for q in range(start[i] + 1, start[i + 1]):
+            j, g = sj[q], sg[q]
+            p = q - 1
+            while p >= start[i] and sj[p] > j:
+                sj[p + 1] = sj[p]
+                sg[p + 1] = sg[p]
+                p -= 1
+            sj[p + 1] = j
+            sg[p + 1] = g
+    return si, sj, sg
 
 
 def pairs_within_gap(x, r, gap_max):
