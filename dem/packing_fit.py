@@ -26,9 +26,9 @@ recruit their nearest disc to the rim.
 """
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import lsqr
 from scipy.spatial import cKDTree
 
+from .lsqr import lsqr
 from .neighbours import pairs_within_gap
 
 #: weights of the overlap/protrusion and of the boundary/corner residuals against the edges'
@@ -249,6 +249,7 @@ def fill_boundary_gaps(x, r, grid, samples, lo, hi, limit, overlap=0.09):
     if not runs:
         return x, r
     tree = cKDTree(x)
+    rho = np.geomspace(hi, lo, 24)                       # candidate radii, largest first
     new_x, new_r = [], []
     for run in runs:
         best = None
@@ -257,20 +258,19 @@ def fill_boundary_gaps(x, r, grid, samples, lo, hi, limit, overlap=0.09):
             _, q = tree.query(p)
             u = x[q] - p
             _, inward = grid.signed_distance((p + 1e-3 * r[q] * u / np.linalg.norm(u))[None, :])
-            for rho in np.geomspace(hi, lo, 24):                # the largest disc that fits there
-                if best is not None and rho <= best[1]:
+            c = p + rho[:, None] * inward[0]
+            s, _ = grid.signed_distance(c)
+            ok = s >= rho * (1 - 1e-6)
+            near = np.asarray(tree.query_ball_point(p, 2 * hi + r.max()), dtype=np.int64)
+            if len(near):
+                d = np.linalg.norm(x[near][None, :, :] - c[:, None, :], axis=2) - rho[:, None] - r[near]
+                ok &= ~np.any(-d > overlap * np.minimum(rho[:, None], r[near]), axis=1)
+            if np.any(ok):
+                k = int(np.argmax(ok))                           # the largest disc that fits there
+                if best is None or rho[k] > best[1]:
+                    best = (c[k], rho[k])
+                if k == 0:
                     break
-                c = p + rho * inward[0]
-                s, _ = grid.signed_distance(c[None, :])
-                if s[0] < rho * (1 - 1e-6):
-                    continue
-                near = tree.query_ball_point(c, rho + r.max())
-                if near:
-                    d = np.linalg.norm(x[near] - c, axis=1) - rho - r[near]
-                    if np.any(-d > overlap * np.minimum(rho, r[near])):
-                        continue
-                best = (c, rho)
-                break
         if best is not None:
             new_x.append(best[0])
             new_r.append(best[1])

@@ -96,13 +96,17 @@ dem.bond(a, 0.2 * r.min())
 a.fix(a.x[:, 1] < a.x[:, 1].min() + 0.005)
 s = dem.ExplicitSolver(a, dem.ContactLaw(1e9, 3e8), dem.Damping(0.4, 0.4, 0.8, 0.8))
 s.run(300)
+from dem.packing import pack
+px, pr = pack([np.array([[0, 0], [0.3, 0], [0.3, 0.2], [0, 0.2]], float)], 0.006, 0.25, seed=4)
 import hashlib
-digest = hashlib.sha256(a.x.tobytes() + a.v.tobytes() + a.omega.tobytes() + a.ut.tobytes()).hexdigest()
+digest = hashlib.sha256(a.x.tobytes() + a.v.tobytes() + a.omega.tobytes() + a.ut.tobytes()
+                        + px.tobytes() + pr.tobytes()).hexdigest()
 print(json.dumps({"threads": numba.get_num_threads(), "digest": digest}))
 """
 
 
 def test_results_bit_identical_on_one_and_two_threads():
+    """A DEM run and a packing (neighbour search, LSQR) give the same bits on 1 and 2 threads."""
     out = []
     for threads in (1, 2):
         env = dict(os.environ, NUMBA_NUM_THREADS="2")
