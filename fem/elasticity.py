@@ -1,0 +1,169 @@
+"""Plane-strain linear elasticity with scikit-fem (tension positive, SI units).
+
+Stress components are ordered ``(sxx, syy, sxy)`` [Pa]. The solver uses P2
+triangles by default; with P2 the stress is linear in each element, so it is
+kept exactly as its values at the element's three corners and read anywhere
+in the element by linear interpolation.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+from skfem import (Basis, BilinearForm, ElementTriP1, ElementTriP2, ElementVector, FacetBasis, LinearForm,
+                   MeshTri, asm, condense, solve)
+from skfem.helpers import ddot, sym_grad, trace, eye
+
+#: reference-triangle corners, in the order of the mesh's node columns
+_CORNERS = (np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]), np.full(3, 1.0 / 6.0))
+
+
+def check_material(E, nu, density=None):
+    """Raise ValueError naming ``E``, ``nu`` or ``density`` when out of range."""
+    if not (np.isfinite(E) and E > 0):
+        raise ValueError(f"E: Young's modulus must be positive and finite, got {E!r} Pa")
+    if not (np.isfinite(nu) and -1.0 < nu < 0.5):
+        raise ValueError(f"nu: Poisson's ratio must lie in (-1, 0.5), got {nu!r}")
+    if density is not None and not (np.isfinite(density) and density >= 0):
+        raise ValueError(f"density: must be zero or positive, got {density!r} kg/m^3")
+
+
+def lame(E, nu):
+    """Lamé constants (lambda, mu) [Pa]; in plane strain these are the 3D ones."""
+    return E * nu / ((1 + nu) * (1 - 2 * nu)), E / (2 * (1 + nu))
+
+
+def strain_from_stress(s, E, nu):
+    """Plane-strain strain ``(exx, eyy, exy)`` (tensor shear) of stresses ``s`` (..., 3) [Pa].
+
+    ``exx = ((1 - nu^2) sxx - nu (1 + nu) syy) / E``, and alike for ``eyy``;
+    ``exy = (1 + nu) sxy / E`` (the out-of-plane strain is zero).
+    """
+    s = np.asarray(s, float)
+    sxx, syy, sxy = s[..., 0], s[..., 1], s[..., 2]
+    exx = ((1 - nu**2) * sxx - nu * (1 + nu) * syy) / E
+    eyy = ((1 - nu**2) * syy - nu * (1 + nu) * sxx) / E
+    return np.stack([exx, eyy, (1 + nu) * sxy / E], axis=-1)
+
+
+def stress_from_strain(e, E, nu):
+    """Plane-strain stress ``(sxx, syy, sxy)`` [Pa] of strains ``(exx, eyy, exy)`` (tensor shear)."""
+    lam, mu = lame(E, nu)
+    e = np.asarray(e, float)
+    tr = e[..., 0] + e[..., 1]
+    return np.stack([lam * tr + 2 * mu * e[..., 0], lam * tr + 2 * mu * e[..., 1], 2 * mu * e[..., 2]], axis=-1)
+
+
+@dataclass
+class Solution:
+    """A displacement field and its element-corner stresses.
+
+    Attributes
+    ----------
+    basis : skfem.Basis
+        The vector basis of the displacement.
+    u : (N,) float
+        Displacement DOFs [m].
+    corner_stress : (k, 3, 3) float
+        ``[element, corner, (sxx, syy, sxy)]`` [Pa].
+    """
+
+    basis: Basis
+    u: np.ndarray
+    corner_stress: np.ndarray
+
+    def displacement_at_nodes(self):
+        """(n, 2) displacement [m] at the mesh's corner nodes."""
+        return self.u[self.basis.nodal_dofs].T
+
+
+def skfem_mesh(mesh):
+    """A ``skfem.MeshTri`` of an :class:`fem.mesh.FEMesh` (same node and element order)."""
+    return MeshTri(np.ascontiguousarray(mesh.p.T), np.ascontiguousarray(mesh.t.T), sort_t=False)
+
+
+def facets_of_edges(m, edges):
+    """Indices of the facets of ``skfem.MeshTri`` ``m`` given as node pairs (e, 2)."""
+    n = m.p.shape[1]
+    key = m.facets[0] * n + m.facets[1]           # skfem keeps each facet's nodes sorted
+    e = np.sort(np.asarray(edges, np.int64), axis=1)
+    want = e[:, 0] * n + e[:, 1]
+    order = np.argsort(key)
+    pos = np.searchsorted(key[order], want)
+    pos = np.minimum(pos, len(key) - 1)
+    found = key[order][pos] == want
+    if not np.all(found):
+        raise ValueError(f"{np.count_nonzero(~found)} line-group edges are not edges of the triangles")
+    return order[pos]
+
+
+def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, order=2):
+    """Plane-strain elastic solve.
+
+    Parameters
+    ----------
+    mesh : fem.mesh.FEMesh
+    E, nu : float
+        Young's modulus [Pa] and Poisson's ratio.
+    body : (2,) float
+        Body force per unit volume [N/m^3], e.g. ``(0, -density g)``.
+    fixed : dict of str -> str
+        Line group -> the fixed components: ``"x"`` (roller on a vertical
+        side), ``"y"`` or ``"xy"`` (zero displacement).
+    traction : dict of str -> (3,) float
+        Line group -> a stress ``(sxx, syy, sxy)`` [Pa] whose traction
+        ``sigma n`` (n the outward normal) acts on that part of the boundary.
+    order : int
+        1 or 2 (Lagrange triangles).
+
+    Returns
+    -------
+    Solution
+    """
+    check_material(E, nu)
+    fixed, traction = dict(fixed or {}), dict(traction or {})
+    mesh.require(lines=list(fixed) + list(traction))
+    m = skfem_mesh(mesh)
+    elem = ElementVector(ElementTriP2() if order == 2 else ElementTriP1())
+    basis = Basis(m, elem, intorder=2 * order)
+    lam, mu = lame(E, nu)
+
+    @BilinearForm
+    def stiffness(u, v, w):
+        eps_u, eps_v = sym_grad(u), sym_grad(v)
+        return ddot(2 * mu * eps_u + lam * eye(trace(eps_u), 2), eps_v)
+
+    bx, by = (float(c) for c in body)
+
+    @LinearForm
+    def weight(v, w):
+        return bx * v[0] + by * v[1]
+
+    K = asm(stiffness, basis)
+    f = asm(weight, basis)
+    for name, s in traction.items():
+        fb = FacetBasis(m, elem, facets=facets_of_edges(m, mesh.lines[name]), intorder=2 * order)
+        sxx, syy, sxy = (float(c) for c in s)
+
+        @LinearForm
+        def load(v, w):
+            n = w.n
+            return (sxx * n[0] + sxy * n[1]) * v[0] + (sxy * n[0] + syy * n[1]) * v[1]
+
+        f = f + asm(load, fb)
+    dofs = []
+    for name, comps in fixed.items():
+        if not comps or set(comps) - {"x", "y"}:
+            raise ValueError(f"fixed['{name}']: expected 'x', 'y' or 'xy', got {comps!r}")
+        d = basis.get_dofs(facets=facets_of_edges(m, mesh.lines[name]))
+        dofs += [d.all(f"u^{1 if c == 'x' else 2}") for c in comps]
+    D = np.unique(np.concatenate(dofs)) if dofs else np.zeros(0, np.int64)
+    u = solve(*condense(K, f, D=D))
+    return Solution(basis, u, corner_stress(basis, u, E, nu))
+
+
+def corner_stress(basis, u, E, nu):
+    """(k, 3, 3) stress at each element's corners from displacement DOFs ``u``."""
+    cb = Basis(basis.mesh, basis.elem, quadrature=_CORNERS)
+    g = cb.interpolate(u).grad                    # (2, 2, k, 3): d u_i / d x_j
+    exx, eyy = g[0, 0], g[1, 1]
+    exy = 0.5 * (g[0, 1] + g[1, 0])
+    return stress_from_strain(np.stack([exx, eyy, exy], axis=-1), E, nu)

@@ -1,0 +1,369 @@
+"""The far-field continuum model: where the DEM zone lies and what stress it carries.
+
+``FarField`` joins a mesh with named groups (:mod:`fem.mesh`), a virgin
+stress (assigned: ``geostatic``, ``uniform``; or computed: ``gravity``, a
+plane-strain P2 solve under self-weight) and the DEM zone's boundary
+(:mod:`fem.zone`). One query serves every kind: :meth:`FarField.stress_at`
+at any points in the mesh, :meth:`FarField.gauss_points` at the quadrature
+points. Tension positive, components ``(sxx, syy, sxy)`` [Pa].
+"""
+from pathlib import Path
+
+import numpy as np
+from skfem import Basis, ElementTriP1
+
+from .elasticity import check_material, skfem_mesh, solve_elastic
+from .locate import Locator
+from .mesh import MeshError, read_msh
+from .zone import loop_dof_nodes, zone_loops
+
+#: gravitational acceleration [m/s^2]
+G = 9.81
+LOADS = ("gravity", "geostatic", "uniform")
+
+# P2 shape functions at barycentric coordinates: corners, then the mid-side nodes of
+# the element's facets in skfem's t2f order (edges t0-t1, t1-t2, t0-t2)
+_MID = ((0, 1), (1, 2), (0, 2))
+
+
+class FarField:
+    """Virgin stress of a 2D continuum model with a DEM zone.
+
+    Parameters
+    ----------
+    mesh : fem.mesh.FEMesh
+        With the surface ``dem_group`` and at least one other surface.
+    E, nu : float
+        Young's modulus [Pa] and Poisson's ratio of the rock mass.
+    density : float
+        Bulk density [kg/m^3].
+    load : {"gravity", "geostatic", "uniform"}
+        ``gravity``: elastic solve under self-weight, rollers on the line
+        groups ``left`` and ``right``, ``bottom`` fixed. ``geostatic``:
+        ``syy = -density g (surface_y - y)``, ``sxx = K0 syy + sxx_tectonic``,
+        ``sxy = 0``, assigned without a load case. ``uniform``: ``stress``.
+    dem_group : str
+        The DEM zone's surface group.
+    surface_y : float, optional
+        Ground surface level for ``geostatic`` [m] (default: the mesh's top).
+    K0 : float
+        Lateral stress ratio for ``geostatic``.
+    sxx_tectonic : float
+        Added horizontal stress for ``geostatic`` [Pa].
+    stress : (3,) float
+        ``(sxx, syy, sxy)`` for ``uniform`` [Pa].
+    order : int
+        Lagrange order of the FE space (2: P2, mid-side nodes on interfaces).
+    g : float
+        Gravitational acceleration [m/s^2].
+    """
+
+    def __init__(self, mesh, E, nu, density, load="gravity", *, dem_group="dem", surface_y=None, K0=0.5,
+                 sxx_tectonic=0.0, stress=None, order=2, g=G):
+        check_material(E, nu, density)
+        if load not in LOADS:
+            raise ValueError(f"load: expected one of {', '.join(LOADS)}, got {load!r}")
+        if order not in (1, 2):
+            raise ValueError(f"order: expected 1 or 2, got {order!r}")
+        mesh.require(surfaces=[dem_group])
+        if len(mesh.surfaces) < 2:
+            raise MeshError(f"{mesh.source}: the DEM surface '{dem_group}' is the only surface group; "
+                            "at least one continuum surface (e.g. 'rock') was expected around it")
+        if np.any(mesh.areas() <= 0):
+            raise MeshError(f"{mesh.source}: {np.count_nonzero(mesh.areas() <= 0)} degenerate triangles")
+        self.mesh, self.E, self.nu, self.density, self.load = mesh, float(E), float(nu), float(density), load
+        self.dem_group, self.order, self.g = dem_group, order, float(g)
+        self.skm = skfem_mesh(mesh)
+        self.locator = Locator(mesh.p, mesh.t)
+        self.solution = None
+        if load == "gravity":
+            mesh.require(lines=["left", "right", "bottom"])
+            self.solution = solve_elastic(mesh, E, nu, body=(0.0, -density * g),
+                                          fixed={"left": "x", "right": "x", "bottom": "xy"}, order=order)
+        elif load == "geostatic":
+            self.surface_y = float(mesh.p[:, 1].max() if surface_y is None else surface_y)
+            self.K0, self.sxx_tectonic = float(K0), float(sxx_tectonic)
+        else:
+            if stress is None or np.shape(stress) != (3,):
+                raise ValueError(f"stress: uniform load needs (sxx, syy, sxy) in Pa, got {stress!r}")
+            self.uniform = np.asarray(stress, float)
+        self._loops = zone_loops(mesh, self.skm, dem_group)
+
+    @classmethod
+    def from_msh(cls, path, E, nu, density, load="gravity", **kw):
+        """Read a gmsh ``.msh`` (2D, named physical groups) and build the model (see the class)."""
+        return cls(read_msh(path), E, nu, density, load, **kw)
+
+    # ------------------------------------------------------------- stress
+    def _formula(self, x):
+        if self.load == "uniform":
+            return np.tile(self.uniform, (len(x), 1))
+        syy = -self.density * self.g * (self.surface_y - x[:, 1])
+        return np.column_stack([self.K0 * syy + self.sxx_tectonic, syy, np.zeros(len(x))])
+
+    def stress_at(self, points):
+        """Virgin stress ``(sxx, syy, sxy)`` [Pa] at points (m, 2) [m].
+
+        From the solution of the element holding each point (a point on an
+        edge takes one of its elements); points outside the mesh raise
+        :class:`fem.locate.OutsideMeshError`.
+        """
+        x = np.atleast_2d(np.asarray(points, float))
+        elem, bary = self.locator.find(x, "stress points")
+        if self.solution is None:
+            return self._formula(x)
+        return np.einsum("mk,mkc->mc", bary, self.solution.corner_stress[elem])
+
+    def displacement_at(self, points):
+        """FE displacement [m] at points (m, 2), for ``gravity`` (None for an assigned stress)."""
+        if self.solution is None:
+            return None
+        x = np.atleast_2d(np.asarray(points, float))
+        elem, bary = self.locator.find(x, "displacement points")
+        return self._interpolate_u(elem, bary)
+
+    def _interpolate_u(self, elem, bary):
+        b = self.solution.basis
+        u = self.solution.u
+        nod = b.nodal_dofs                               # (2, n_vertices)
+        t = self.mesh.t[elem]
+        if self.order == 1:
+            return np.einsum("mk,cmk->mc", bary, u[nod[:, t]])
+        vals = np.einsum("mk,cmk->mc", bary * (2 * bary - 1), u[nod[:, t]])
+        f = self.skm.t2f[:, elem]                        # (3, m)
+        for k, (i, j) in enumerate(_MID):
+            vals += (4 * bary[:, i] * bary[:, j])[:, None] * u[b.facet_dofs[:, f[k]]].T
+        return vals
+
+    def gauss_points(self, group=None, intorder=2):
+        """Quadrature points of the mesh (or of one surface ``group``).
+
+        Returns
+        -------
+        xy : (q, 2) float
+            Coordinates [m].
+        weights : (q,) float
+            Quadrature weights [m^2] (they sum to the area).
+        stress : (q, 3) float
+            ``(sxx, syy, sxy)`` [Pa].
+        """
+        elements = None if group is None else self._group(group)
+        basis = Basis(self.skm, ElementTriP1(), intorder=intorder, elements=elements)
+        xy = basis.mapping.F(basis.X)                    # (2, k, nq)
+        w = np.asarray(basis.dx)                         # (k, nq)
+        xy = xy.reshape(2, -1).T
+        if self.solution is None:
+            s = self._formula(xy)
+        else:
+            X = basis.X
+            bary = np.vstack([1 - X[0] - X[1], X[0], X[1]])          # (3, nq)
+            e = basis.tind if elements is not None else np.arange(len(self.mesh.t))
+            s = np.einsum("kq,ekc->eqc", bary, self.solution.corner_stress[e]).reshape(-1, 3)
+        return xy, w.ravel(), s
+
+    def _group(self, group):
+        self.mesh.require(surfaces=[group])
+        return self.mesh.surfaces[group]
+
+    # ------------------------------------------------------------- the DEM zone
+    def dem_boundary(self):
+        """The DEM zone's boundary: outer loop first (counter-clockwise), holes after (clockwise) [m]."""
+        return [self.mesh.p[lp.nodes].copy() for lp in self._loops]
+
+    def n_nodes(self):
+        """Number of FE nodes (corners, plus mid-side nodes for P2)."""
+        return len(self.mesh.p) + (self.skm.facets.shape[1] if self.order == 2 else 0)
+
+    def node_coordinates(self, ids):
+        """Coordinates [m] of FE node ids (corner ``v``, or ``n_vertices + facet`` for a mid-side node)."""
+        ids = np.asarray(ids, np.int64)
+        nv = len(self.mesh.p)
+        xy = np.empty((len(ids), 2))
+        corner = ids < nv
+        xy[corner] = self.mesh.p[ids[corner]]
+        f = self.skm.facets[:, ids[~corner] - nv]
+        xy[~corner] = 0.5 * (self.mesh.p[f[0]] + self.mesh.p[f[1]])
+        return xy
+
+    def interfaces(self):
+        """The DEM zone's boundary as runs named by what lies across.
+
+        Returns
+        -------
+        list of dict
+            One per run of equal neighbour along a loop: ``name`` (``rock``,
+            ``tunnel``, a line group, ...), ``loop`` (index into
+            :meth:`dem_boundary`), ``ids`` (FE nodes in order, both ends
+            included), ``xy`` [m], ``closed`` (the run is the whole loop).
+        """
+        out = []
+        nv = len(self.mesh.p)
+        for li, lp in enumerate(self._loops):
+            ids = loop_dof_nodes(lp, nv, self.order)
+            step = 1 if self.order == 1 else 2
+            names = lp.neighbour
+            k = len(names)
+            cuts = [i for i in range(k) if names[i] != names[i - 1]]
+            if not cuts:
+                out.append({"name": names[0], "loop": li, "ids": ids, "xy": self.node_coordinates(ids),
+                            "closed": True})
+                continue
+            for a, b in zip(cuts, cuts[1:] + [cuts[0] + k]):
+                idx = np.arange(a * step, b * step + 1) % len(ids)
+                run = ids[idx]
+                out.append({"name": names[a], "loop": li, "ids": run, "xy": self.node_coordinates(run),
+                            "closed": False})
+        return out
+
+    def interface_nodes(self, neighbour=None):
+        """FE nodes on the DEM zone's boundary, loop by loop in order.
+
+        Parameters
+        ----------
+        neighbour : str, optional
+            Only the stretches across which this group lies (e.g. ``"rock"``
+            or ``"tunnel"``).
+
+        Returns
+        -------
+        ids : (k,) int
+            FE node ids (see :meth:`node_coordinates`), each once.
+        xy : (k, 2) float
+            Their coordinates [m].
+        """
+        if neighbour is None:
+            nv = len(self.mesh.p)
+            ids = np.concatenate([loop_dof_nodes(lp, nv, self.order) for lp in self._loops])
+        else:
+            runs = [r for r in self.interfaces() if r["name"] == neighbour]
+            if not runs:
+                have = sorted({r["name"] for r in self.interfaces()})
+                raise ValueError(f"neighbour: the DEM zone borders {', '.join(have)}, not {neighbour!r}")
+            ids = np.concatenate([r["ids"] for r in runs])
+            _, first = np.unique(ids, return_index=True)
+            ids = ids[np.sort(first)]
+        return ids, self.node_coordinates(ids)
+
+    def nodal_forces(self, stress=None):
+        """Consistent nodal forces ``f_n = ∫ N_n sigma n ds`` on the DEM zone's boundary [N/m].
+
+        ``n`` is the zone's outward normal, so ``f`` is the force the
+        surrounding material exerts on the zone (what the zone's boundary
+        particles must receive as reactions). Integrated edge by edge with
+        the FE's own shape functions (quadratic for P2) and 3 Gauss points,
+        the stress from the zone-side element.
+
+        Parameters
+        ----------
+        stress : callable, optional
+            ``stress(points (m, 2)) -> (m, 3)`` to integrate instead of the
+            virgin stress (e.g. a DEM-derived field).
+
+        Returns
+        -------
+        ids : (k,) int
+            Node ids, as :meth:`interface_nodes`.
+        forces : (k, 2) float
+        """
+        ids, _ = self.interface_nodes()
+        index = {int(i): k for k, i in enumerate(ids)}
+        forces = np.zeros((len(ids), 2))
+        s_q, w_q = np.polynomial.legendre.leggauss(3)
+        s_q, w_q = 0.5 * (s_q + 1.0), 0.5 * w_q
+        if self.order == 1:
+            shape = np.stack([1 - s_q, s_q])                                    # (2, 3)
+        else:
+            shape = np.stack([(1 - s_q) * (1 - 2 * s_q), 4 * s_q * (1 - s_q), s_q * (2 * s_q - 1)])
+        nv = len(self.mesh.p)
+        for lp in self._loops:
+            a = self.mesh.p[lp.nodes]
+            b = self.mesh.p[np.roll(lp.nodes, -1)]
+            d = b - a
+            normal = np.column_stack([d[:, 1], -d[:, 0]])     # |d| n: outward (the zone is on the left)
+            pts = a[:, None, :] + s_q[None, :, None] * d[:, None, :]            # (e, 3, 2)
+            if stress is not None:
+                sig = np.asarray(stress(pts.reshape(-1, 2)), float).reshape(len(a), 3, 3)
+            elif self.solution is None:
+                sig = self._formula(pts.reshape(-1, 2)).reshape(len(a), 3, 3)
+            else:
+                bary = self.locator.barycentric(pts.reshape(-1, 2), np.repeat(lp.elements, 3))
+                cs = self.solution.corner_stress[np.repeat(lp.elements, 3)]
+                sig = np.einsum("mk,mkc->mc", bary, cs).reshape(len(a), 3, 3)
+            tx = sig[..., 0] * normal[:, None, 0] + sig[..., 2] * normal[:, None, 1]
+            ty = sig[..., 2] * normal[:, None, 0] + sig[..., 1] * normal[:, None, 1]
+            t = np.stack([tx, ty], axis=-1) * w_q[None, :, None]                # (e, 3, 2), |d| included
+            ends = [lp.nodes, np.roll(lp.nodes, -1)]
+            nodes = [ends[0], nv + lp.facets, ends[1]] if self.order == 2 else ends
+            for k, nd in enumerate(nodes):
+                contrib = np.einsum("q,eqc->ec", shape[k], t)
+                rows = np.array([index[int(i)] for i in nd])
+                np.add.at(forces, rows, contrib)
+        return ids, forces
+
+    def check_inside(self, polygon, name="domain.polygon"):
+        """Raise ValueError unless every vertex and edge sample of ``polygon`` lies in the mesh."""
+        poly = np.asarray(polygon, float)
+        seg = np.linspace(0.0, 1.0, 9)[:-1]
+        pts = (poly[:, None, :] + seg[None, :, None] * (np.roll(poly, -1, 0) - poly)[:, None, :]).reshape(-1, 2)
+        try:
+            self.locator.find(pts, f"points of {name}")
+        except ValueError as e:
+            raise ValueError(f"{name}: the DEM zone is not inside the far-field mesh {self.mesh.source}: {e}") \
+                from None
+
+    # ------------------------------------------------------------- output
+    def nodal_stress(self):
+        """(n_vertices, 3) stress at the mesh nodes [Pa]: area-weighted mean of the elements' corner values."""
+        if self.solution is None:
+            return self._formula(self.mesh.p)
+        area = self.mesh.areas()
+        acc = np.zeros((len(self.mesh.p), 3))
+        wsum = np.zeros(len(self.mesh.p))
+        for k in range(3):
+            np.add.at(acc, self.mesh.t[:, k], area[:, None] * self.solution.corner_stress[:, k])
+            np.add.at(wsum, self.mesh.t[:, k], area)
+        return acc / wsum[:, None]
+
+    def write_vtu(self, path):
+        """Write ``path`` (.vtu) for ParaView, and the Gauss points beside it as ``<stem>_gauss.vtu``.
+
+        Point data: ``displacement`` (3-vector, zeros for an assigned stress)
+        and ``stress`` (nodal projection, 3x3 tensor) [Pa]; cell data:
+        ``group`` (index into the field data ``groups``, -1 for none) and
+        ``stress`` (element centroid). The Gauss-point file has ``stress``
+        and ``weight`` [m^2] at each quadrature point.
+        """
+        import meshio
+
+        path = Path(path)
+        n = len(self.mesh.p)
+        pts = np.column_stack([self.mesh.p, np.zeros(n)])
+        disp = np.zeros((n, 3))
+        if self.solution is not None:
+            disp[:, :2] = self.solution.displacement_at_nodes()
+        if self.solution is None:
+            centre = self._formula(self.mesh.p[self.mesh.t].mean(axis=1))
+        else:
+            centre = self.solution.corner_stress.mean(axis=1)
+        groups = list(self.mesh.surfaces)
+        m = meshio.Mesh(pts, [("triangle", self.mesh.t)],
+                        point_data={"displacement": disp, "stress": _tensor9(self.nodal_stress())},
+                        cell_data={"group": [self.mesh.group_of_element().astype(np.int32)],
+                                   "stress": [_tensor9(centre)]},
+                        field_data={name: np.array([k, 2]) for k, name in enumerate(groups)})
+        m.write(path)
+        xy, w, s = self.gauss_points()
+        q = len(w)
+        meshio.Mesh(np.column_stack([xy, np.zeros(q)]), [("vertex", np.arange(q)[:, None])],
+                    point_data={"stress": _tensor9(s), "weight": w}).write(path.with_name(path.stem + "_gauss.vtu"))
+        return path
+
+
+def _tensor9(s):
+    """(m, 9) row-major 3x3 tensors of plane stresses (sxx, syy, sxy); szz left 0."""
+    out = np.zeros((len(s), 9))
+    out[:, 0], out[:, 4], out[:, 1], out[:, 3] = s[:, 0], s[:, 1], s[:, 2], s[:, 2]
+    return out
+
+
+__all__ = ["FarField", "G", "LOADS"]

@@ -1,0 +1,217 @@
+"""A 2D triangle mesh with named physical groups, read from gmsh ``.msh`` files.
+
+``FEMesh`` holds plain arrays: node coordinates, corner-node triangles
+(counter-clockwise), the element indices of each named surface group and the
+node pairs of each named line group. Second-order files (``triangle6``,
+``line3``) are read by their corner nodes: the finite element space puts its
+own mid-side nodes on the straight edges. Quadrilaterals are split into two
+triangles.
+"""
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+class MeshError(ValueError):
+    """A mesh file that cannot serve: the message names the file and what was expected."""
+
+
+@dataclass
+class FEMesh:
+    """Triangle mesh with physical groups.
+
+    Attributes
+    ----------
+    p : (n, 2) float
+        Node coordinates [m].
+    t : (k, 3) int
+        Corner nodes of each triangle, counter-clockwise.
+    surfaces : dict of str -> (j,) int
+        Triangles of each named physical surface.
+    lines : dict of str -> (e, 2) int
+        Node pairs (mesh edges) of each named physical line.
+    source : str
+        Where the mesh came from (a file name, for messages).
+    """
+
+    p: np.ndarray
+    t: np.ndarray
+    surfaces: dict = field(default_factory=dict)
+    lines: dict = field(default_factory=dict)
+    source: str = "<mesh>"
+
+    def __post_init__(self):
+        self.p = np.ascontiguousarray(self.p, dtype=float)
+        self.t = _counter_clockwise(self.p, np.asarray(self.t, np.int64))
+        self.surfaces = {k: np.asarray(v, np.int64) for k, v in self.surfaces.items()}
+        self.lines = {k: np.asarray(v, np.int64).reshape(-1, 2) for k, v in self.lines.items()}
+
+    def group_of_element(self):
+        """(k,) int: the index in ``list(surfaces)`` of each triangle's group (-1 if in none)."""
+        g = np.full(len(self.t), -1, np.int64)
+        for k, idx in enumerate(self.surfaces.values()):
+            g[idx] = k
+        return g
+
+    def require(self, surfaces=(), lines=()):
+        """Raise :class:`MeshError` naming every missing surface or line group."""
+        missing = [f"surface '{s}'" for s in surfaces if s not in self.surfaces]
+        missing += [f"line '{s}'" for s in lines if s not in self.lines]
+        if missing:
+            have = sorted(self.surfaces) + sorted(self.lines)
+            raise MeshError(f"{self.source}: missing physical group(s) {', '.join(missing)} "
+                            f"(the file has {', '.join(have) or 'no named groups'})")
+
+    def areas(self):
+        """(k,) float: triangle areas [m^2]."""
+        a, b, c = (self.p[self.t[:, k]] for k in range(3))
+        return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+
+
+def read_msh(path):
+    """Read a 2D gmsh mesh with named physical groups.
+
+    Parameters
+    ----------
+    path : str or Path
+        A ``.msh`` file (any version meshio reads).
+
+    Returns
+    -------
+    FEMesh
+
+    Raises
+    ------
+    MeshError
+        Unreadable file, volume cells or a non-planar mesh, no triangles,
+        no named physical surface; the message names the file.
+    """
+    import meshio
+
+    path = Path(path)
+    if not path.is_file():
+        raise MeshError(f"{path}: no such mesh file")
+    try:
+        m = meshio.gmsh.read(str(path))             # meshio.read() would sys.exit on a bad file
+    except (Exception, SystemExit) as e:            # meshio raises many kinds for a bad file
+        raise MeshError(f"{path}: not a readable gmsh mesh ({type(e).__name__}: {e})") from None
+    return from_meshio(m, str(path))
+
+
+_TRI = {"triangle": None, "triangle6": None, "quad": None, "quad8": None, "quad9": None}
+_LINE = ("line", "line3")
+_VOLUME = ("tetra", "tetra10", "hexahedron", "hexahedron20", "hexahedron27", "wedge", "pyramid")
+
+
+def from_meshio(m, source="<mesh>"):
+    """:class:`FEMesh` from a ``meshio.Mesh`` with gmsh physical groups (see :func:`read_msh`)."""
+    kinds = {c.type for c in m.cells}
+    volume = kinds.intersection(_VOLUME)
+    if volume:
+        raise MeshError(f"{source}: a 3D mesh ({', '.join(sorted(volume))} cells); a 2D (x, y) mesh was expected")
+    pts = np.asarray(m.points, float)
+    if pts.shape[1] == 3:
+        span = np.ptp(pts, axis=0)
+        if span[2] > 1e-9 * max(span[0], span[1], 1e-300):
+            raise MeshError(f"{source}: nodes are not in one plane z = const; a 2D (x, y) mesh was expected")
+        pts = pts[:, :2]
+    names = {name: int(dim) for name, (tag, dim) in getattr(m, "field_data", {}).items()}
+    tri, tri_owner, lines = _cells(m, names)
+    if len(tri) == 0:
+        raise MeshError(f"{source}: no triangles or quadrilaterals; a 2D surface mesh was expected")
+    surfaces = {name: np.unique(tri_owner[name]) for name in tri_owner}
+    if not surfaces:
+        raise MeshError(f"{source}: no named physical surface groups; name them in gmsh "
+                        "(Physical Surface(\"rock\") = {...};)")
+    used = np.unique(np.concatenate([tri.ravel()] + [e.ravel() for e in lines.values()]))
+    new = np.full(len(pts), -1, np.int64)
+    new[used] = np.arange(len(used))
+    p = pts[used]
+    t = new[tri]
+    lines = {k: new[v] for k, v in lines.items()}
+    return FEMesh(p, t, surfaces, lines, source)
+
+
+def _cells(m, names):
+    """Corner triangles, the triangles of each surface group, and the edges of each line group."""
+    tri_blocks, offsets, off = [], {}, 0
+    line_blocks, line_offsets, loff = [], {}, 0
+    for b, c in enumerate(m.cells):
+        data = np.asarray(c.data, np.int64)
+        if c.type in _TRI:
+            t = data[:, :3] if c.type.startswith("triangle") else np.vstack([data[:, [0, 1, 2]], data[:, [0, 2, 3]]])
+            offsets[b] = (off, c.type.startswith("quad"), len(data))
+            tri_blocks.append(t)
+            off += len(t)
+        elif c.type in _LINE:
+            line_offsets[b] = (loff, len(data))
+            line_blocks.append(data[:, :2])
+            loff += len(data)
+    tri = np.vstack(tri_blocks) if tri_blocks else np.zeros((0, 3), np.int64)
+    edges = np.vstack(line_blocks) if line_blocks else np.zeros((0, 2), np.int64)
+    surf, lines = {}, {}
+    cell_sets = dict(getattr(m, "cell_sets", {}) or {})
+    physical = m.cell_data.get("gmsh:physical") if hasattr(m, "cell_data") else None
+    tags = {name: int(tag) for name, (tag, dim) in getattr(m, "field_data", {}).items()}
+    for name, dim in names.items():
+        if name in cell_sets:
+            per_block = cell_sets[name]
+        elif physical is not None:          # msh 2.2: one physical tag per element
+            per_block = [np.flatnonzero(np.asarray(ph) == tags[name]) for ph in physical]
+        else:
+            continue
+        if dim == 2:
+            idx = []
+            for b, sel in enumerate(per_block):
+                if b in offsets and sel is not None and len(sel):
+                    o, quad, nq = offsets[b]
+                    sel = np.asarray(sel, np.int64)
+                    idx.append(o + sel)
+                    if quad:
+                        idx.append(o + nq + sel)
+            if idx:
+                surf[name] = np.concatenate(idx)
+        elif dim == 1:
+            idx = [line_offsets[b][0] + np.asarray(sel, np.int64)
+                   for b, sel in enumerate(per_block) if b in line_offsets and sel is not None and len(sel)]
+            if idx:
+                lines[name] = edges[np.concatenate(idx)]
+    return tri, surf, lines
+
+
+def _counter_clockwise(p, t):
+    a, b, c = p[t[:, 0]], p[t[:, 1]], p[t[:, 2]]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    t = t.copy()
+    flip = det < 0
+    t[flip, 1], t[flip, 2] = t[flip, 2], t[flip, 1].copy()
+    return t
+
+
+def write_msh(mesh, path):
+    """Write ``mesh`` as a gmsh 2.2 ``.msh`` (what meshio writes) with its physical groups, a block each.
+
+    Triangles in no surface group are not written (gmsh saves physical
+    entities only, too).
+    """
+    import meshio
+
+    cells, phys, geom, field = [], [], [], {}
+    tag = 1
+    for name, idx in mesh.surfaces.items():
+        cells.append(("triangle", mesh.t[idx]))
+        phys.append(np.full(len(idx), tag, np.int32))
+        geom.append(np.full(len(idx), tag, np.int32))
+        field[name] = np.array([tag, 2])
+        tag += 1
+    for name, e in mesh.lines.items():
+        cells.append(("line", e))
+        phys.append(np.full(len(e), tag, np.int32))
+        geom.append(np.full(len(e), tag, np.int32))
+        field[name] = np.array([tag, 1])
+        tag += 1
+    m = meshio.Mesh(np.column_stack([mesh.p, np.zeros(len(mesh.p))]), cells,
+                    cell_data={"gmsh:physical": phys, "gmsh:geometrical": geom}, field_data=field)
+    meshio.write(path, m, file_format="gmsh22", binary=False)
+    return path
