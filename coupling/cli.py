@@ -72,6 +72,8 @@ def _pack(args):
     except (ValueError, OutputError) as e:     # domain or radii refused; folder not writable
         raise InputError(str(e)) from None
     print(table1(stats, scene["name"]))
+    for w in stats["warnings"]:
+        print(f"warning: {w}", file=sys.stderr)
     print(f"wrote {out}/packing.json, packing.vtp, radius_histogram.png, contact_directions.png")
     return 0
 

@@ -40,6 +40,7 @@ def pack_scene(scene, out):
     tol = scene["contact"]["tolerance"]
     stats = packing_statistics(x, r, loops, tolerance_fraction=tol)
     stats["seconds"] = seconds
+    stats["warnings"] = quality_warnings(stats, p["cv"])
     pi, pj, _ = pairs_within_gap(x, r, tol * r.min())
     with output_folder(out) as stage:
         write_json(stage / "packing.json", stats)
@@ -48,6 +49,43 @@ def pack_scene(scene, out):
         plot_contact_directions(stage / "contact_directions.png", x, pi, pj,
                                 title=f"{scene['name']}: bond directions")
     return stats
+
+
+#: quality bounds of a packing fit for virgin-stress installation (issue 3; the paper's Table 1)
+QUALITY = {"porosity": 0.10, "coordination_number": 5.5, "max_overlap_ratio": 0.10,
+           "max_protrusion_ratio": 0.05, "rattler_fraction": 0.01, "fabric_anisotropy": 0.05, "cv": 0.03}
+
+
+def quality_warnings(stats, cv):
+    """Sentences naming each quality figure of ``stats`` outside :data:`QUALITY`.
+
+    Parameters
+    ----------
+    stats : dict
+        :func:`dem.packing_quality.packing_statistics`.
+    cv : float
+        The requested coefficient of variation.
+
+    Returns
+    -------
+    list of str
+        Empty for a packing that meets every bound.
+    """
+    q, out = QUALITY, []
+    for key, worse in (("porosity", "above"), ("coordination_number", "below"),
+                       ("max_overlap_ratio", "above"), ("max_protrusion_ratio", "above"),
+                       ("rattler_fraction", "above"), ("fabric_anisotropy", "above")):
+        value = stats[key]
+        if (value > q[key]) if worse == "above" else (value < q[key]):
+            out.append(f"{key} {value:.3g} is {worse} {q[key]:g}")
+    got = stats["radius"]["cv"]
+    if abs(got - cv) > q["cv"]:
+        out.append(f"radius cv {got:.3f} differs from the requested {cv:g} by more than {q['cv']:g}"
+                   " (the tangency fit needs a spread of about 0.14; cv below 0.1 packs poorly)")
+    if not stats["boundary_covered"]:
+        out.append(f"boundary not covered: a stretch of {stats['largest_uncovered_stretch']:.3g} m "
+                   "has no disc within the bond tolerance")
+    return out
 
 
 def scene_names(message):

@@ -221,3 +221,17 @@ def test_fabric_anisotropy():
     t = np.linspace(0, np.pi, 6, endpoint=False)
     assert fabric_anisotropy(np.column_stack([np.cos(t), np.sin(t)])) < 1e-12
     assert fabric_anisotropy(np.array([[1.0, 0.0], [1.0, 0.0]])) == pytest.approx(1.0)
+
+
+def test_quality_warnings_silent_on_a_good_packing(small_square):
+    from coupling.pack import quality_warnings
+    assert quality_warnings(small_square[2], 0.25) == []
+
+
+def test_quality_warnings_name_what_a_near_monodisperse_request_spoils():
+    """cv = 0.05 crystallises: the report must say so rather than pass it on silently."""
+    from coupling.pack import quality_warnings
+    loops = square(0.4)
+    x, r = P.pack(loops, 0.005, 0.05, seed=1)
+    warnings = " | ".join(quality_warnings(packing_statistics(x, r, loops), 0.05))
+    assert "coordination_number" in warnings and "porosity" in warnings
