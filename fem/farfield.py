@@ -88,6 +88,10 @@ class FarField:
                 raise ValueError(f"stress: uniform load needs (sxx, syy, sxy) in Pa, got {stress!r}")
             self.uniform = np.asarray(stress, float)
         self._loops = zone_loops(mesh, self.skm, dem_group)
+        across = {name for lp in self._loops for name in lp.neighbour}
+        if not across.intersection(set(mesh.surfaces) - {dem_group}):
+            raise MeshError(f"{mesh.source}: the DEM surface '{dem_group}' borders no continuum surface "
+                            f"(only {', '.join(sorted(across))}); it must lie inside the rock")
 
     @classmethod
     def from_msh(cls, path, E, nu, density, load="gravity", **kw):

@@ -66,7 +66,8 @@ def _kirsch(r, theta, s1, s2, a):
 
 def test_kirsch_circular_hole_biaxial(tmp_path):
     a, s1, s2 = 1.0, -2.0e6, -5.0e6
-    mesh = read_msh(quarter_plate_with_hole(tmp_path / "q.msh", a=a, size=20.0))
+    # a plate of 40 a: the finite size alone costs 1 % at 20 a (measured)
+    mesh = read_msh(quarter_plate_with_hole(tmp_path / "q.msh", a=a, size=40.0, h_min=0.05, h_max=5.0))
     sol = solve_elastic(mesh, E, NU, fixed={"x0": "x", "y0": "y"},
                         traction={"right": (s1, s2, 0.0), "top": (s1, s2, 0.0)})
     loc = Locator(mesh.p, mesh.t)
@@ -266,3 +267,26 @@ def test_dem_polygon_outside_the_mesh_is_refused(ring_msh):
     ff.check_inside([[-5, -25], [5, -25], [5, -15], [-5, -15]])
     with pytest.raises(ValueError, match="domain.polygon: the DEM zone is not inside"):
         ff.check_inside([[15, -25], [25, -25], [25, -15], [15, -15]])
+
+
+def test_dem_group_apart_from_the_rock_is_refused():
+    """Two squares side by side would share an edge; these two do not touch."""
+    p = np.array([[0, 0], [1, 0], [1, 1], [0, 1], [3, 0], [4, 0], [4, 1], [3, 1.0]])
+    t = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
+    mesh = FEMesh(p, t, {"rock": np.array([0, 1]), "dem": np.array([2, 3])})
+    with pytest.raises(MeshError, match="borders no continuum surface"):
+        FarField(mesh, E, NU, RHO, "uniform", stress=(0.0, -1e6, 0.0))
+
+
+def test_farfield_vtu_holds_the_fields(user_msh, tmp_path):
+    import meshio
+    ff = FarField.from_msh(user_msh, E, NU, RHO, "gravity")
+    path = ff.write_vtu(tmp_path / "farfield.vtu")
+    m = meshio.read(path)
+    assert m.point_data["stress"].shape == (len(ff.mesh.p), 9)
+    assert np.allclose(m.point_data["stress"][:, [0, 4, 1]], ff.nodal_stress())
+    assert np.allclose(m.point_data["displacement"][:, :2], ff.displacement_at(ff.mesh.p), atol=1e-12)
+    assert set(np.unique(m.cell_data["group"][0])) == {0, 1}
+    g = meshio.read(tmp_path / "farfield_gauss.vtu")
+    xy, w, s = ff.gauss_points()
+    assert np.allclose(g.point_data["weight"], w) and np.allclose(g.point_data["stress"][:, 4], s[:, 1])
