@@ -73,12 +73,16 @@ def _string(key, v):
 
 
 def _point(key, v):
+    if isinstance(v, np.ndarray):             # a scene validated before
+        v = v.tolist()
     if not isinstance(v, list) or len(v) != 2:
         raise SceneError(f"{key}: expected a point [x, y] in metres, got {_show(v)}")
     return [_finite(f"{key}[{i}]", c) for i, c in enumerate(v)]
 
 
 def _polygon(key, v):
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
     if not isinstance(v, list) or len(v) < 3:
         raise SceneError(f"{key}: expected a list of at least 3 points [[x, y], ...] in metres, "
                          f"got {_show(v)}")
@@ -181,7 +185,9 @@ def load_scene(source):
     """
     path = None
     if isinstance(source, dict):
-        raw = source
+        raw = dict(source)
+        path = raw.pop("path", None)           # a scene loaded before validates again
+        path = Path(path) if path is not None else None
     else:
         path = Path(source)
         try:
@@ -219,7 +225,7 @@ def _validate(raw, path):
         out = {}
         for key, (check, default) in keys.items():
             full = f"{section}.{key}"
-            if key in table:
+            if key in table and table[key] is not None:     # None: not given (a dict from Python)
                 value = table[key]
                 if check is None:
                     if not isinstance(value, dict):

@@ -37,7 +37,7 @@ class Locator:
         st = np.einsum("mij,mj->mi", self._inv[elements], rel)
         return np.column_stack([1.0 - st[:, 0] - st[:, 1], st[:, 0], st[:, 1]])
 
-    def find(self, x, what="points"):
+    def find(self, x, what="points", extrapolate=False):
         """Containing triangle and barycentric coordinates of each point.
 
         Parameters
@@ -46,6 +46,11 @@ class Locator:
             Points [m].
         what : str
             What the points are, for the error message.
+        extrapolate : bool
+            For points outside the mesh, return the triangle with the
+            nearest centroid and the (partly negative) barycentric
+            coordinates in it, instead of raising: fields then extend
+            linearly across the boundary (for points just outside it).
 
         Returns
         -------
@@ -86,6 +91,10 @@ class Locator:
                 if b[best].min() >= -self._tol:
                     elem[q], bary[q] = e[best], b[best]
         out = np.flatnonzero(elem < 0)
+        if len(out) and extrapolate:
+            _, e = self._tree.query(x[out])
+            elem[out], bary[out] = e, self.barycentric(x[out], e)
+            return elem, bary
         if len(out):
             raise OutsideMeshError(f"{len(out)} of {m} {what} lie outside the mesh, the first at "
                                    f"({x[out[0], 0]:.6g}, {x[out[0], 1]:.6g}) m")

@@ -41,7 +41,7 @@ PACKING_KEYS = {"n_particles", "porosity", "coordination_number", "radius", "max
 
 def test_pack_writes_the_packing_and_its_quality(tmp_path):
     out = tmp_path / "sq"
-    p = insitu("pack", str(EXAMPLES / "paper-square.toml"), "--out", str(out))
+    p = insitu("pack", str(EXAMPLES / "paper_square.toml"), "--out", str(out))
     assert p.returncode == 0, p.stderr
     assert "Coordination number" in p.stdout and "Porosity" in p.stdout
     stats = json.loads((out / "packing.json").read_text())
@@ -59,7 +59,7 @@ def test_pack_writes_the_packing_and_its_quality(tmp_path):
 
 
 def test_pack_refuses_a_bad_domain_naming_the_key(tmp_path):
-    scene = (EXAMPLES / "paper-square.toml").read_text().replace(
+    scene = (EXAMPLES / "paper_square.toml").read_text().replace(
         "polygon = [[-2.5, -2.5], [2.5, -2.5], [2.5, 2.5], [-2.5, 2.5]]",
         "polygon = [[-2.5, -2.5], [2.5, 2.5], [2.5, -2.5], [-2.5, 2.5]]")     # a bow tie
     f = tmp_path / "bad.toml"

@@ -290,3 +290,15 @@ def test_farfield_vtu_holds_the_fields(user_msh, tmp_path):
     g = meshio.read(tmp_path / "farfield_gauss.vtu")
     xy, w, s = ff.gauss_points()
     assert np.allclose(g.point_data["weight"], w) and np.allclose(g.point_data["stress"][:, 4], s[:, 1])
+
+
+def test_polygon_mesh_fills_the_zone_with_its_hole():
+    from fem.polygon_mesh import mesh_polygon
+    outer = np.array([[0, 0], [4, 0], [4, 3], [0, 3.0]])
+    hole = np.array([[1, 1], [1, 2], [2, 2], [2, 1.0]])            # clockwise or not: either works
+    m = mesh_polygon([outer, hole], 0.2)
+    assert np.isclose(m.areas().sum(), 12.0 - 1.0, rtol=1e-12) and np.all(m.areas() > 0)
+    e = np.linalg.norm(m.p[m.t[:, 0]] - m.p[m.t[:, 1]], axis=1)
+    assert e.max() <= 0.2 * 1.5
+    edge = m.lines["boundary"]
+    assert np.isclose(np.linalg.norm(m.p[edge[:, 0]] - m.p[edge[:, 1]], axis=1).sum(), 14.0 + 4.0)
