@@ -1,0 +1,432 @@
+"""Linear static equilibrium of a bonded assembly: one sparse solve, ``K u = f``.
+
+The small-displacement counterpart of running :class:`dem.ExplicitSolver` to
+rest. Three DOFs per disc (u_x, u_y, theta); every intact bond (state
+``BONDED``) is a pair of linear springs about its stored gap g0, assembled by
+:func:`dem.stiffness.assemble` at the present (reference) positions:
+
+    d_n = (u_j - u_i) . n,   d_t = (u_j - u_i) . t - a_j theta_j - a_i theta_i,
+    F   = kn d_n n + kt d_t t    (force on i from j, tension positive),
+
+with n from i to j, t = rot90(n) and the lever arms a = r + gap/2, as the
+explicit kernels linearise. Frictional contacts and broken bonds carry no
+force in this model. Prescribed particles have given translations; the others
+are free. Loads are the weights ``mass * gravity`` and the external forces and
+torques of the assembly (``f_ext``, ``t_ext``).
+
+What a linear solve cannot determine is resolved, and reported in
+:class:`StaticSolution`:
+
+* **rattlers** -- free particles with fewer than two bonds (the test repeated
+  on what remains) are *held* in place: zero displacement and rotation, a
+  support whose reaction carries their weight; their bonds are left out
+  (unloaded, such a bond carries no force at equilibrium anyway);
+* **spinning discs** -- a rotation without any tangential spring (every one
+  when ``kt = 0``) has no stiffness; it is set to zero;
+* **mechanisms** -- modes of zero stiffness that remain (two prescribed
+  discs sharing one bond spin like gears; a chain of two-bond discs in a
+  loose pocket). The pair forces are unique all the same when the loads do
+  no work on the mechanism; the displacement returned is the one with no
+  mechanism component (in the norm of the scaled stiffness). A load that
+  does work on a mechanism (a loose chain under its weight) has no
+  equilibrium: the free particles it moves are held like rattlers, and the
+  solve repeated.
+"""
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+from . import stress as _stress
+from .assembly import BONDED
+from .law import ContactLaw
+from .stiffness import assemble, pair_geometry
+
+__all__ = ["StaticSolution", "StaticSystem", "solve_static", "static_pair_forces",
+           "static_micro_stress", "rattlers"]
+
+#: shift of the Jacobi-scaled free block (unit diagonal) that pins mechanisms
+REGULARISATION = 1e-12
+#: relative residual of the equilibrium equations accepted
+RESIDUAL_TOLERANCE = 1e-9
+#: rounds of holding the particles of a load-driven mechanism
+MECHANISM_ROUNDS = 4
+
+
+@dataclass(frozen=True)
+class StaticSolution:
+    """The linear static state of an assembly.
+
+    Attributes
+    ----------
+    u : (n, 2) ndarray
+        Displacements [m] (the given ones on prescribed particles, zero on
+        held ones).
+    theta : (n,) ndarray
+        Rotations [rad], counter-clockwise.
+    reaction : (n, 2) ndarray
+        Force the constraint exerts on each prescribed or held particle
+        [N/m]; zero elsewhere. Reactions and loads sum to zero.
+    reaction_moment : (n,) ndarray
+        Moment the constraint exerts on rotation-fixed and held particles
+        [N m/m]; zero elsewhere.
+    prescribed : (n,) bool ndarray
+        Particles whose translation was prescribed.
+    held : (n,) bool ndarray
+        Free particles the solver held in place (rattlers, load-driven
+        mechanisms).
+    rot_fixed : (n,) bool ndarray
+        Rotations held by the caller (and those of prescribed particles that
+        a load-driven mechanism turned).
+    bonds : (p,) bool ndarray
+        Pairs in the linear network (intact bonds without a held end).
+    residual : float
+        Relative residual of the equilibrium equations of the free DOFs.
+    """
+
+    u: np.ndarray
+    theta: np.ndarray
+    reaction: np.ndarray
+    reaction_moment: np.ndarray
+    prescribed: np.ndarray
+    held: np.ndarray
+    rot_fixed: np.ndarray
+    bonds: np.ndarray
+    residual: float
+
+    @property
+    def constrained(self):
+        """Particles that a constraint acts on: prescribed, held or rotation-fixed."""
+        return self.prescribed | self.held | self.rot_fixed
+
+
+# ------------------------------------------------------------ the network
+def _degree(pi, pj, mask, n):
+    return np.bincount(pi[mask], minlength=n) + np.bincount(pj[mask], minlength=n)
+
+
+def rattlers(pi, pj, bonded, prescribed, held=None):
+    """Free particles with fewer than two bonds, found repeatedly, and the bonds left.
+
+    Parameters
+    ----------
+    pi, pj : (p,) int
+        Pair ends.
+    bonded : (p,) bool
+        Intact bonds.
+    prescribed : (n,) bool
+        Particles with prescribed translations (never rattlers).
+    held : (n,) bool, optional
+        Particles already held; their bonds are left out first.
+
+    Returns
+    -------
+    held : (n,) bool
+        ``held`` and the rattlers.
+    bonds : (p,) bool
+        Bonds with no held end.
+    """
+    n = len(prescribed)
+    held = np.zeros(n, bool) if held is None else held.copy()
+    while True:
+        bonds = bonded & ~(held[pi] | held[pj])
+        weak = ~prescribed & ~held & (_degree(pi, pj, bonds, n) < 2)
+        if not weak.any():
+            return held, bonds
+        held |= weak
+
+
+# ------------------------------------------------------------- the solver
+class StaticSystem:
+    """The factorised linear network of an assembly, for several load cases.
+
+    Parameters
+    ----------
+    assembly : Assembly
+        Positions (the reference configuration of the linearisation), radii,
+        masses, bonds (``state == BONDED``), loads and, by default, the
+        boundary conditions ``kinematic`` and ``rot_fixed``. Not modified.
+    law : ContactLaw
+        ``kn``, ``kt`` [Pa]; strengths and friction are not used.
+    fixed : (n,) bool array_like, optional
+        Particles whose translation is prescribed (default
+        ``assembly.kinematic``).
+    rotations_fixed : (n,) bool array_like, optional
+        Rotations held at zero (default ``assembly.rot_fixed``); every other
+        rotation, prescribed particles' included, is free.
+
+    Attributes
+    ----------
+    stiffness : (3n, 3n) scipy.sparse.csr_matrix
+        K of the network [N/m per m, N, N m per m], DOFs (u_x, u_y, theta).
+    held : (n,) bool ndarray
+        Free particles held (rattlers, and those of load-driven mechanisms).
+    bonds : (p,) bool ndarray
+        Pairs in the network.
+    known : (3n,) bool ndarray
+        DOFs not solved for (prescribed, held, zero rotations).
+
+    Raises
+    ------
+    ValueError
+        Naming the argument: masks of the wrong shape, no prescribed particle.
+
+    Notes
+    -----
+    The free block of K is scaled symmetrically to a unit diagonal, shifted
+    by :data:`REGULARISATION` and factorised once by SuperLU
+    (``scipy.sparse.linalg.splu``, COLAMD ordering); each :meth:`solve` is a
+    few triangular solves, refined against the unshifted matrix until the
+    residual is below :data:`RESIDUAL_TOLERANCE` (the shift then changes
+    nothing but the mechanism components, which it sets to zero).
+    """
+
+    def __init__(self, assembly, law, fixed=None, rotations_fixed=None):
+        if not isinstance(law, ContactLaw):
+            raise ValueError("law: expected a dem.ContactLaw")
+        a = assembly
+        a.validate()
+        n = a.n
+        self.assembly, self.law = a, law
+        self.prescribed = _mask(a.kinematic if fixed is None else fixed, n, "fixed")
+        self.rot_fixed = _mask(a.rot_fixed if rotations_fixed is None else rotations_fixed, n,
+                               "rotations_fixed")
+        if not self.prescribed.any():
+            raise ValueError("fixed: no particle has a prescribed translation; the assembly "
+                             "would move as a rigid body (prescribe at least two particles)")
+        self._build(np.zeros(n, bool))
+
+    def _build(self, held):
+        a, law, n = self.assembly, self.law, self.assembly.n
+        self.held, self.bonds = rattlers(a.pi, a.pj, a.state == BONDED, self.prescribed, held)
+        kt_on = self.bonds if law.kt > 0 else np.zeros_like(self.bonds)
+        self.stiffness = assemble(a.x, a.r, a.pi, a.pj, law.kn * self.bonds, law.kt * kt_on)
+        known = np.zeros((n, 3), bool)
+        known[self.prescribed | self.held, :2] = True
+        self.rot_zero = self.rot_fixed | self.held | (_degree(a.pi, a.pj, kt_on, n) == 0)
+        known[self.rot_zero, 2] = True
+        self.known = known.ravel()
+        free = ~self.known
+        kf = self.stiffness[free]
+        kff = kf[:, free].tocsc()
+        self._kfc = kf[:, self.known].tocsr()
+        self._scale = 1.0 / np.sqrt(kff.diagonal())
+        s = sp.diags(self._scale)
+        self._ks = (s @ kff @ s).tocsc()
+        shifted = (self._ks + REGULARISATION * sp.identity(kff.shape[0])).tocsc()
+        self._lu = sla.splu(shifted, permc_spec="COLAMD")
+
+    @property
+    def n_unknowns(self):
+        """Number of DOFs solved for."""
+        return int(np.count_nonzero(~self.known))
+
+    def loads(self, gravity=True):
+        """Generalised loads (n, 3): weight (if ``gravity``) + f_ext, and t_ext [N/m, N m/m]."""
+        a = self.assembly
+        f = np.zeros((a.n, 3))
+        f[:, :2] = a.f_ext
+        f[:, 2] = a.t_ext
+        if gravity:
+            f[:, :2] += a.mass[:, None] * a.gravity[None, :]
+        return f
+
+    def solve(self, displacement=None, gravity=True):
+        """Equilibrium for prescribed translations and the loads.
+
+        Parameters
+        ----------
+        displacement : array_like, optional
+            Prescribed translations [m]: (n, 2) (the rows of prescribed
+            particles are used), (k, 2) one row per prescribed particle in
+            index order, or (2,) for all of them. Default zero.
+        gravity : bool
+            Load the particles with their weight ``mass * assembly.gravity``.
+
+        Returns
+        -------
+        StaticSolution
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            When no equilibrium is found (a torque on a disc without
+            tangential spring, a mechanism driven by the loads that holding
+            its particles did not remove).
+
+        Notes
+        -----
+        Particles held because the loads drove a mechanism stay held for the
+        later solves of this system (the matrix is factorised again once).
+        """
+        a = self.assembly
+        given = _prescribed(displacement, self.prescribed)
+        f = self.loads(gravity)
+        spin = self.rot_zero & ~(self.rot_fixed | self.held) & (f[:, 2] != 0)
+        if spin.any():
+            raise np.linalg.LinAlgError(
+                f"t_ext: particle {int(np.flatnonzero(spin)[0])} carries a torque but no "
+                f"tangential spring can balance it (fix its rotation)")
+        for _ in range(MECHANISM_ROUNDS + 1):
+            y, residual = self._solve_free(given, f.ravel())
+            if residual <= RESIDUAL_TOLERANCE:
+                return self._solution(given, f, y, residual)
+            self._hold_mechanism(y)
+        raise np.linalg.LinAlgError(
+            f"no equilibrium: the loads drive a mechanism of the bonded network (relative "
+            f"residual {residual:.2g}); prescribe more particles or bond the loose cluster")
+
+    def _solve_free(self, given, f):
+        u = np.zeros((self.assembly.n, 3))
+        u[self.prescribed, :2] = given
+        free = ~self.known
+        b = self._scale * (f[free] - self._kfc @ u.ravel()[self.known])
+        y = self._lu.solve(b)
+        norm = np.linalg.norm(b) or 1.0
+        residual = np.linalg.norm(b - self._ks @ y) / norm
+        for _ in range(6):
+            if residual <= 0.01 * RESIDUAL_TOLERANCE:
+                break
+            y = y + self._lu.solve(b - self._ks @ y)
+            residual = np.linalg.norm(b - self._ks @ y) / norm
+        return y, residual
+
+    def _hold_mechanism(self, y):
+        """Hold what a load-driven mechanism moves: its components dwarf the rest."""
+        big = np.zeros(3 * self.assembly.n, bool)
+        big[~self.known] = np.abs(y) > 1e-6 * np.abs(y).max()
+        big = big.reshape(-1, 3)
+        self.rot_fixed = self.rot_fixed | (self.prescribed & big[:, 2])
+        self._build(self.held | (~self.prescribed & big.any(axis=1)))
+
+    def _solution(self, given, f, y, residual):
+        n = self.assembly.n
+        u = np.zeros(3 * n)
+        u.reshape(n, 3)[self.prescribed, :2] = given
+        u[~self.known] = self._scale * y
+        r = (self.stiffness @ u).reshape(n, 3) - f
+        u = u.reshape(n, 3)
+        on = self.prescribed | self.held
+        return StaticSolution(
+            u=u[:, :2].copy(), theta=u[:, 2].copy(),
+            reaction=np.where(on[:, None], r[:, :2], 0.0),
+            reaction_moment=np.where(self.rot_fixed | self.held, r[:, 2], 0.0),
+            prescribed=self.prescribed.copy(), held=self.held.copy(),
+            rot_fixed=self.rot_fixed.copy(), bonds=self.bonds.copy(), residual=float(residual))
+
+
+def _mask(m, n, name):
+    m = np.asarray(m)
+    if m.dtype != bool or m.shape != (n,):
+        raise ValueError(f"{name}: expected a boolean mask of {n} entries, got dtype {m.dtype}, "
+                         f"shape {m.shape}")
+    return m.copy()
+
+
+def _prescribed(displacement, prescribed):
+    k = int(prescribed.sum())
+    if displacement is None:
+        return np.zeros((k, 2))
+    d = np.asarray(displacement, dtype=float)
+    if d.shape == (len(prescribed), 2):
+        d = d[prescribed]
+    elif d.shape == (2,):
+        d = np.broadcast_to(d, (k, 2))
+    elif d.shape != (k, 2):
+        raise ValueError(f"displacement: expected ({len(prescribed)}, 2), ({k}, 2) or (2,), "
+                         f"got shape {d.shape}")
+    if not np.all(np.isfinite(d)):
+        raise ValueError("displacement: non-finite value")
+    return d
+
+
+def solve_static(assembly, law, displacement=None, fixed=None, gravity=True, rotations_fixed=None):
+    """Small-displacement static equilibrium ``K u = f`` of the bonded network.
+
+    Parameters
+    ----------
+    assembly : Assembly
+        Reference configuration, bonds, loads and (by default) boundary
+        conditions; not modified.
+    law : ContactLaw
+        ``kn``, ``kt`` [Pa].
+    displacement : array_like, optional
+        Prescribed translations [m]: (n, 2), (k, 2) in index order of the
+        prescribed particles, or (2,); default zero.
+    fixed : (n,) bool array_like, optional
+        Particles with prescribed translation (default ``assembly.kinematic``);
+        their rotations are free unless in ``rotations_fixed``.
+    gravity : bool
+        Load with the weights ``mass * assembly.gravity`` (``f_ext`` and
+        ``t_ext`` load always).
+    rotations_fixed : (n,) bool array_like, optional
+        Rotations held at zero (default ``assembly.rot_fixed``).
+
+    Returns
+    -------
+    StaticSolution
+        ``u`` (n, 2) [m], ``theta`` (n,) [rad], ``reaction`` (n, 2) [N/m] on
+        the prescribed (and held) particles, ``reaction_moment`` (n,), and
+        what was held. Free particles with fewer than two bonds (rattlers)
+        are held in place: see the module docstring.
+
+    See Also
+    --------
+    StaticSystem : factorise once, solve several load cases.
+    """
+    system = StaticSystem(assembly, law, fixed=fixed, rotations_fixed=rotations_fixed)
+    return system.solve(displacement, gravity=gravity)
+
+
+# ---------------------------------------------------------- forces, stress
+def static_pair_forces(assembly, law, solution):
+    """Pair forces of a linear static state, laid out as :meth:`ExplicitSolver.contact_forces`.
+
+    Parameters
+    ----------
+    assembly : Assembly
+        The reference configuration the solution was computed on.
+    law : ContactLaw
+        ``kn``, ``kt`` [Pa].
+    solution : StaticSolution
+        From :func:`solve_static` or :meth:`StaticSystem.solve`.
+
+    Returns
+    -------
+    pi, pj : (b,) int64
+        The bonds of the network (``solution.bonds``).
+    contact_point : (b, 2) ndarray
+        At ``a_i = r_i + gap/2`` from i along n, in the reference
+        configuration [m] (the geometry of the linearisation).
+    force : (b, 2) ndarray
+        Force on pi from pj [N/m], ``kn d_n n + kt d_t t`` (tension positive).
+    """
+    a = assembly
+    if len(solution.bonds) != a.n_pairs:
+        raise ValueError(f"solution: computed for {len(solution.bonds)} pairs, the assembly has "
+                         f"{a.n_pairs} now (an explicit run adds contact candidates); use the "
+                         f"pairs it was solved with")
+    pi, pj = a.pi[solution.bonds], a.pj[solution.bonds]
+    nv, tv, ai, aj = pair_geometry(a.x, a.r, pi, pj)
+    du = solution.u[pj] - solution.u[pi]
+    dn = np.einsum("ij,ij->i", du, nv)
+    dt = np.einsum("ij,ij->i", du, tv) - aj * solution.theta[pj] - ai * solution.theta[pi]
+    force = (law.kn * dn)[:, None] * nv + (law.kt * dt)[:, None] * tv
+    return pi, pj, a.x[pi] + ai[:, None] * nv, force
+
+
+def static_micro_stress(assembly, law, solution, corrected=True):
+    """Micro stress (Eq. 25) of a linear static state [Pa], (n, 2, 2).
+
+    ``corrected`` adds the reactions of prescribed, held and rotation-fixed
+    particles by the paper's correction (Eqs. 26-27), as
+    :meth:`ExplicitSolver.micro_stress` does.
+    """
+    a = assembly
+    pi, pj, cp, f = static_pair_forces(a, law, solution)
+    s = _stress.micro_stress(a.x, a.r, pi, pj, cp, f)
+    if corrected:
+        s = _stress.reaction_correction(s, a.r, solution.reaction, solution.reaction_moment,
+                                        solution.constrained)
+    return s
