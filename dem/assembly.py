@@ -200,7 +200,8 @@ class Assembly:
         _finite("velocity", vel)
         self.kinematic[ids] = True
         self.v_prescribed[ids] = vel
-        self.v[ids] = vel
+        # v keeps the velocity of the last step: the next step's tangential increment must use the
+        # motion that brought the particle here (the integrator applies v_prescribed from then on)
         if rotation:
             self.fix_rotation(ids)
 

@@ -251,7 +251,12 @@ class ExplicitSolver:
                 self._unstable(f"non-finite {name} at particle {p}")
         ke, pe = self.energies()
         e = ke + pe
-        e0 = sum(self._e_prev)
+        # a kinematic drive feeds energy in from rest: measure growth against at least the
+        # kinetic energy of the prescribed motion, or loading from rest would look unstable
+        driven = a.kinematic
+        e0 = max(sum(self._e_prev),
+                 0.5 * float(np.sum(a.mass[driven] * np.einsum("ij,ij->i", a.v_prescribed[driven],
+                                                               a.v_prescribed[driven]))))
         self._e_prev = (ke, pe)
         if not math.isfinite(e):
             self._unstable("non-finite energy")
