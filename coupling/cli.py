@@ -78,10 +78,33 @@ def _pack(args):
     return 0
 
 
+def _run(args):
+    from dem import TimeStepError
+    from .output import OutputError
+    from .run import RunFailed, exit_status, print_summary, run_scene
+    from .scene import SceneError
+
+    scene = _load(args.scene)
+    out = Path(args.out) if args.out else Path("out") / scene["name"]
+    try:
+        report = run_scene(scene, out=out, progress=True)
+    except (SceneError, ValueError, OutputError, TimeStepError) as e:
+        raise InputError(str(e)) from None
+    except RunFailed as e:
+        print(f"insitu: numerical instability: {e}", file=sys.stderr)
+        return 4
+    print_summary(report, out)
+    return exit_status(report)
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="insitu", description=(
         "Virgin-stress installation in DEM subdomains of continuum rock models."))
     sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="install the virgin stress of a scene: pack, load, relax, calibrate, report")
+    r.add_argument("scene", help="scene file (TOML)")
+    r.add_argument("--out", default=None, help="output folder (default out/<scene name>)")
+    r.set_defaults(func=_run)
     k = sub.add_parser("pack", help="pack the scene's [domain] as given and report the packing's quality")
     k.add_argument("scene", help="scene file (TOML)")
     k.add_argument("--out", default=None, help="output folder (default out/<scene name>)")

@@ -1,0 +1,221 @@
+"""Install a virgin stress in a DEM zone: pack the stress-free shape, push it back, relax.
+
+The paper's Section 5: pack A' = A - u(A) stress-free (bonds at their
+generated gaps carry nothing), move the particles at constant velocity over
+``loading_time`` to their places in the current configuration (strategy A:
+all particles, then the interior is released; strategy B: the boundary
+particles only, the interior follows through the bonds), rotations free, then
+relax with the boundary particles held until quasi-static. Micro stresses
+with the reaction correction, RVE averages at the particle centres.
+"""
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import dem
+from dem import stress as dstress
+from dem.geometry import boundary_distance, domain_area
+from dem.packing import pack
+from dem.packing_quality import packing_statistics
+
+from .inverse import displacement_map, free_loops
+
+#: quasi-static: the mean unbalanced force of the free particles below this fraction of the mean pair force
+RELAX_RATIO = 1e-4
+#: the relaxation goes on past ``relax_time`` until quasi-static, up to this many times it (a zone 20 m
+#: tall needs about 17 ms where the paper's 5 m square needs 7)
+RELAX_CAP = 10.0
+G = 9.81
+
+
+@dataclass
+class Zone:
+    """The packed zone: stress-free and target positions of every particle.
+
+    Attributes
+    ----------
+    loops, free : list of (m, 2) arrays
+        The zone in the current and in the stress-free configuration [m].
+    x_free, x_target : (n, 2) float
+        Particle centres as packed (in A') and where they must go (in A) [m].
+    r : (n,) float
+        Radii [m].
+    boundary : (n,) bool
+        Particles touching the boundary (within the bond tolerance).
+    density : float
+        Particle density rho / (1 - porosity) [kg/m^3].
+    gravity : bool
+        Particles carry their weight.
+    porosity : float
+        Of the packing in A'.
+    dmap : AffineMap or FieldMap
+    seconds : float
+        Packing time [s].
+    """
+
+    loops: list
+    free: list
+    x_free: np.ndarray
+    r: np.ndarray
+    x_target: np.ndarray
+    boundary: np.ndarray
+    density: float
+    gravity: bool
+    porosity: float
+    dmap: object
+    seconds: float = 0.0
+
+
+def prepare_zone(scene, target):
+    """Inverse displacement, packing of A', target positions (steps 1-3 of the procedure)."""
+    import time
+
+    m, p, c = scene["material"], scene["particles"], scene["contact"]
+    loops = target.loops
+    x0 = scene["domain"]["fixed_point"]
+    r0 = p["mean_radius"]
+    dmap = displacement_map(target, loops, m["E"], m["nu"], x0, size=_integration_size(loops, r0))
+    free = free_loops(dmap, loops, spacing=4.0 * r0)
+    t0 = time.perf_counter()
+    x_free, r = pack(free, r0, p["cv"], seed=p["seed"])
+    seconds = time.perf_counter() - t0
+    solid = np.pi * np.sum(r**2)
+    porosity = 1.0 - solid / domain_area(free)
+    tol = c["tolerance"] * r.min()
+    boundary = boundary_distance(x_free, free) - r <= tol
+    x_target = dmap.to_current(x_free)
+    return Zone(loops, free, x_free, r, x_target, boundary, m["density"] / (1.0 - porosity), target.gravity,
+                porosity, dmap, seconds)
+
+
+def _integration_size(loops, r0):
+    """Edge length of the strain-integration mesh: ~40 elements across the zone, not below 5 r0."""
+    span = np.ptp(np.vstack(loops), axis=0).max()
+    return max(span / 40.0, 5.0 * r0)
+
+
+@dataclass
+class Installed:
+    """The result of one installation run."""
+
+    assembly: object
+    solver: object
+    micro: np.ndarray            # (n, 3) corrected micro stress [Pa]
+    averaged: np.ndarray         # (n, 3) RVE average at the particle centres [Pa]
+    r_rve: float
+    steps: int
+    dt: float
+    quasi_static: bool
+    ratio: float
+    history: dict = field(default_factory=dict)
+
+
+def make_assembly(zone, kn, kt_kn, scene):
+    """Bonded assembly in the stress-free configuration, its law and damping."""
+    c, d = scene["contact"], scene["damping"]
+    gravity = (0.0, -G) if zone.gravity else (0.0, 0.0)
+    a = dem.Assembly.from_discs(zone.x_free.copy(), zone.r, zone.density, gravity=gravity)
+    dem.bond(a, c["tolerance"] * zone.r.min())
+    law = dem.ContactLaw(kn, kt_kn * kn, friction=c["friction"], tensile_strength=c["tensile_strength"],
+                         shear_strength=c["shear_strength"])
+    damping = dem.Damping(d["alpha"], d["alpha"], d["xi"], d["xi"])
+    return a, law, damping
+
+
+def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None):
+    """Kinematic loading to the current configuration, then relaxation (steps 4, 6, 7).
+
+    Parameters
+    ----------
+    zone : Zone
+    kn : float
+        Normal contact stiffness [N/m per m].
+    kt_kn : float
+        Tangential to normal stiffness ratio.
+    scene : dict
+        The validated scene (``[install]``, ``[contact]``, ``[damping]``).
+    track : list of int, optional
+        Particles whose micro stress is recorded every 20 steps.
+    progress : callable, optional
+        ``progress(fraction)``.
+    strategy : str, optional
+        ``"A"`` or ``"B"`` (default: the scene's).
+
+    Returns
+    -------
+    Installed
+    """
+    s_in = scene["install"]
+    strategy = strategy or s_in["strategy"]
+    if strategy not in ("A", "B"):
+        raise ValueError(f"install.strategy: {strategy!r} is not an explicit strategy (A or B)")
+    a, law, damping = make_assembly(zone, kn, kt_kn, scene)
+    solver = dem.ExplicitSolver(a, law, damping, dt_safety=s_in["dt_safety"],
+                                allow_unstable=s_in["allow_unstable"])
+    dt = solver.dt
+    n_load = max(1, math.ceil(s_in["loading_time"] / dt))
+    n_relax = math.ceil(RELAX_CAP * s_in["relax_time"] / dt)
+    v = (zone.x_target - zone.x_free) / (n_load * dt)
+    moving = np.ones(a.n, bool) if strategy == "A" else zone.boundary
+    a.prescribe_velocity(np.flatnonzero(moving), v[moving])
+    total = n_load + n_relax
+    tracked = {} if not track else {
+        "micro": (lambda sv: dstress.voigt(sv.micro_stress(corrected=True)), list(track))}
+    report = (lambda k, n, off=0: progress((off + k) / total)) if progress else None
+    solver.run(n_load, monitor_every=20, track=tracked, progress=report)
+    a.x[moving] = zone.x_target[moving]            # the rounding of n_load velocity steps
+    interior = np.flatnonzero(~zone.boundary)
+    if strategy == "A":
+        a.release(interior)
+    a.fix(np.flatnonzero(zone.boundary))
+    report2 = (lambda k, n: progress((n_load + k) / total)) if progress else None
+    quasi = solver.run(n_relax, monitor_every=20, track=tracked, until_ratio=RELAX_RATIO, progress=report2)
+    ratio = solver.unbalanced_ratio()
+    quasi = bool(quasi or ratio < RELAX_RATIO)
+    micro = dstress.voigt(solver.micro_stress(corrected=True))
+    r_rve = s_in["rve_factor"] * zone.r.max()
+    averaged = dstress.rve_average(a.x, a.r, micro, zone.loops, r_rve)
+    hist = solver.history.as_arrays()
+    return Installed(a, solver, micro, averaged, r_rve, solver.steps, dt, quasi, ratio, hist)
+
+
+def summary(zone, result, target):
+    """Statistics of a run against the target (report.json's stress keys)."""
+    a = result.assembly
+    t = target.stress_at(a.x)
+    t_mean = t.mean(axis=0)
+    norm = _frob(t_mean)
+    avg_mean = np.nanmean(result.averaged, axis=0)
+    rel = {k: float((avg_mean[j] - t_mean[j]) / norm) for j, k in enumerate(("sxx", "syy", "sxy"))}
+    rel["norm"] = float(_frob(avg_mean - t_mean) / norm)
+    inner = dstress.interior_mask(a.x, zone.loops, result.r_rve)
+    if np.any(inner):
+        tn = np.array([_frob(v) for v in t[inner]])
+        err = np.array([_frob(v) for v in result.averaged[inner] - t[inner]]) / tn
+        field_error = {"rms": float(np.sqrt(np.mean(err**2))), "max": float(err.max()),
+                       "n_interior": int(inner.sum())}
+    else:
+        field_error = {"rms": None, "max": None, "n_interior": 0}
+    return {
+        "target": {k: float(t_mean[j]) for j, k in enumerate(("sxx", "syy", "sxy"))},
+        "micro": dstress.statistics(result.micro),
+        "averaged": dstress.statistics(result.averaged[~np.isnan(result.averaged[:, 0])]),
+        "rve_radius": float(result.r_rve),
+        "relative_error": rel,
+        "field_error": field_error,
+    }
+
+
+def _frob(s):
+    """Frobenius norm of a plane stress given as (sxx, syy, sxy)."""
+    s = np.asarray(s, float)
+    return float(np.sqrt(s[0] ** 2 + s[1] ** 2 + 2 * s[2] ** 2))
+
+
+def packing_figures(result, zone, scene):
+    """Porosity, coordination, radii of the installed assembly in the current configuration."""
+    a = result.assembly
+    st = packing_statistics(a.x, a.r, zone.loops, tolerance_fraction=scene["contact"]["tolerance"])
+    return {"n_particles": int(a.n), "porosity": st["porosity"],
+            "coordination_number": float(2.0 * a.n_bonds / a.n), "radius": st["radius"]}

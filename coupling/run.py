@@ -1,0 +1,200 @@
+"""``insitu run``: the whole installation of a scene, its report and figures."""
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import dem
+from dem import stress as dstress
+
+from . import plots
+from .calibration import Relations, next_parameters
+from .install import install, packing_figures, prepare_zone, summary
+from .output import output_folder, write_json, write_particles_vtp
+from .progress import Progress
+from .scene import load_scene
+from .target import build_target
+
+SCHEMA = "insitu.report/1"
+#: most installation runs of the calibration
+MAX_ITERATIONS = 6
+
+
+class RunFailed(RuntimeError):
+    """The run stopped on a numerical instability (exit status 4)."""
+
+
+def relations():
+    """The shipped micro-parameter relations (dem/data/micro_relations.json)."""
+    from dem.calibrate import load_table
+
+    t = load_table()
+    return Relations(t["kt_kn"], t["E_over_kn"]["mean"], t["nu"]["mean"])
+
+
+def first_parameters(scene):
+    """(kn, kt/kn) of the scene, or the first guess from the relations."""
+    c, m = scene["contact"], scene["material"]
+    if c["kn"] is not None and c["kt_kn"] is not None:
+        return float(c["kn"]), float(c["kt_kn"])
+    from dem.calibrate import first_guess
+
+    try:
+        kn, kt_kn = first_guess(m["E"], m["nu"])
+    except ValueError as e:                          # the message names nu and the reachable band
+        raise ValueError(f"material.{e}") from None
+    return float(c["kn"] or kn), float(c["kt_kn"] if c["kt_kn"] is not None else kt_kn)
+
+
+def run_scene(source, out=None, progress=True):
+    """Install the virgin stress of a scene and write its report (CONTRACT.md's Python API).
+
+    Parameters
+    ----------
+    source : path or dict
+        The scene (TOML file or parsed dict).
+    out : path, optional
+        Output folder (default ``out/<scene name>``); replaced when complete.
+    progress : bool
+        Show progress bars on stderr.
+
+    Returns
+    -------
+    dict
+        The content of ``report.json``.
+    """
+    t_start = time.perf_counter()
+    scene = load_scene(source)
+    out = Path(out) if out is not None else Path("out") / scene["name"]
+    s_in = scene["install"]
+    target = build_target(scene)
+    bar = Progress("pack", enabled=progress)
+    zone = prepare_zone(scene, target)
+    bar.done(f"{len(zone.r)} discs")
+    kn, kt_kn = first_parameters(scene)
+    rel = relations() if s_in["calibrate"] else None
+    iterations, history, result, stats = [], [], None, None
+    t_cal = time.perf_counter()
+    track = [_central_particle(zone)]
+    for k in range(MAX_ITERATIONS if s_in["calibrate"] else 1):
+        bar = Progress(f"install {k + 1}", enabled=progress)
+        result = _install(zone, kn, kt_kn, scene, track, bar.update)
+        stats = summary(zone, result, target)
+        avg = [stats["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")]
+        iterations.append({"kn": kn, "kt_kn": kt_kn, "sxx": avg[0], "syy": avg[1], "sxy": avg[2],
+                           "relative_error": stats["relative_error"]["norm"], "steps": result.steps})
+        bar.done(f"error {stats['relative_error']['norm']:.4f}")
+        if not s_in["calibrate"] or _within(stats, s_in["accuracy"]):
+            break
+        t_mean = [stats["target"][c] for c in ("sxx", "syy", "sxy")]
+        kn, kt_kn = next_parameters(kn, kt_kn, avg, t_mean, rel, history)
+    t_done = time.perf_counter()
+    converged = bool(result.quasi_static and stats["relative_error"]["norm"] <= s_in["accuracy"])
+    reasons = []
+    if not result.quasi_static:
+        reasons.append(f"no quasi-static state within relax_time: unbalanced-force ratio {result.ratio:.2e}")
+    if stats["relative_error"]["norm"] > s_in["accuracy"]:
+        reasons.append(f"relative_error.norm {stats['relative_error']['norm']:.4g} > accuracy {s_in['accuracy']}")
+    last = iterations[-1]
+    report = {"schema": SCHEMA, "name": scene["name"]}
+    report.update(packing_figures(result, zone, scene))
+    report["contact"] = {"kn": last["kn"], "kt": last["kn"] * last["kt_kn"], "kt_kn": last["kt_kn"]}
+    report.update(stats)
+    report["calibration"] = {"iterations": iterations}
+    report.update({
+        "strategy": s_in["strategy"], "converged": converged, "reason": "; ".join(reasons) or None,
+        "steps": int(result.steps), "dt": float(result.dt),
+        "quasi_static": {"reached": bool(result.quasi_static), "unbalanced_ratio": float(result.ratio)},
+        "inverse_displacement": {"kind": type(zone.dmap).__name__, "incompatibility": zone.dmap.incompatibility,
+                                 "fixed_point": list(map(float, scene["domain"]["fixed_point"]))},
+        "target_description": target.description,
+        "handover": None,
+    })
+    t_out = time.perf_counter()
+    with output_folder(out) as stage:
+        _write(stage, scene, zone, result, stats, iterations, target, track[0])
+        report["timing"] = {"total_s": 0.0, "packing_s": zone.seconds, "calibration_s": t_done - t_cal,
+                            "install_s": float(result.seconds), "output_s": 0.0}
+        report["timing"]["output_s"] = time.perf_counter() - t_out
+        report["timing"]["total_s"] = time.perf_counter() - t_start
+        write_json(stage / "report.json", report)
+    return report
+
+
+def _within(stats, accuracy):
+    """The calibration's aim: relative_error.norm within ``accuracy``, and each significant component
+    (at least a tenth of the target's norm) within ``accuracy`` of its own target value."""
+    if stats["relative_error"]["norm"] > accuracy:
+        return False
+    t = stats["target"]
+    norm = np.sqrt(t["sxx"] ** 2 + t["syy"] ** 2 + 2 * t["sxy"] ** 2)
+    return all(abs(stats["averaged"][c]["mean"] - t[c]) <= accuracy * abs(t[c])
+               for c in ("sxx", "syy", "sxy") if abs(t[c]) >= 0.1 * norm)
+
+
+def _install(zone, kn, kt_kn, scene, track, update):
+    t0 = time.perf_counter()
+    try:
+        res = install(zone, kn, kt_kn, scene, track=track, progress=update)
+    except dem.InstabilityError as e:
+        raise RunFailed(str(e)) from None
+    res.seconds = time.perf_counter() - t0
+    return res
+
+
+def _central_particle(zone):
+    """The interior particle nearest the zone's centroid (the paper follows its node 1829)."""
+    inner = np.flatnonzero(~zone.boundary)
+    c = zone.x_target[inner].mean(axis=0)
+    return int(inner[np.argmin(np.linalg.norm(zone.x_target[inner] - c, axis=1))])
+
+
+def _write(stage, scene, zone, result, stats, iterations, target, tracked):
+    a = result.assembly
+    t = [stats["target"][c] for c in ("sxx", "syy", "sxy")]
+    name = scene["name"]
+    plots.stress_histograms(stage / "stress_histograms.png", result.micro, result.averaged, t,
+                            f"{name}: micro and averaged stresses")
+    h = result.history
+    if "micro" in h and len(h["micro"]):
+        plots.stress_history(stage / "stress_history.png", h["time"], h["micro"],
+                             scene["install"]["loading_time"], tracked, target.stress_at(a.x[[tracked]])[0])
+    plots.calibration(stage / "calibration.png", iterations, t)
+    factors, values = rve_size_study(a.x, a.r, result.micro, zone.loops, tracked)
+    plots.rve_study(stage / "rve_study.png", factors, values, target.stress_at(a.x[[tracked]])[0])
+    write_particles_vtp(stage / "particles.vtp", a.x, a.r, micro_stress=result.micro,
+                        averaged_stress=result.averaged, boundary=zone.boundary.astype(np.int8))
+
+
+def rve_size_study(x, r, micro, loops, centre, n_cluster=7, factors=(1, 1.5, 2, 2.5, 3, 4, 5, 6, 8)):
+    """Averaged stress at ``centre`` and its nearest neighbours for r_RVE = f r_max (Fig. 17)."""
+    near = np.argsort(np.linalg.norm(x - x[centre], axis=1))[:n_cluster]
+    vals = [dstress.rve_average(x, r, micro, loops, f * r.max(), points=x[near]) for f in factors]
+    return list(factors), np.array(vals)
+
+
+def exit_status(report):
+    """0 converged, 3 ran but not within accuracy or not quasi-static."""
+    return 0 if report["converged"] else 3
+
+
+def print_summary(report, out, stream=sys.stdout):
+    """A one-screen summary of a run."""
+    e = report["relative_error"]
+    lines = [
+        f"{report['name']}: {report['n_particles']} particles, porosity {report['porosity']:.3f}, "
+        f"coordination {report['coordination_number']:.2f}",
+        f"contact kn = {report['contact']['kn']:.4g} Pa, kt/kn = {report['contact']['kt_kn']:.4f} "
+        f"({len(report['calibration']['iterations'])} run(s)), strategy {report['strategy']}, "
+        f"{report['steps']} steps of {report['dt']:.3g} s",
+        "target   " + "  ".join(f"{c} {report['target'][c] / 1e6:9.4f}" for c in ("sxx", "syy", "sxy")) + " MPa",
+        "averaged " + "  ".join(f"{c} {report['averaged'][c]['mean'] / 1e6:9.4f}" for c in ("sxx", "syy", "sxy"))
+        + " MPa",
+        f"relative error {e['norm']:.4f} (accuracy {report.get('accuracy', '')}), CV sxx "
+        f"{report['averaged']['sxx']['cv'] or 0:.4f}, syy {report['averaged']['syy']['cv'] or 0:.4f}; "
+        f"field error rms {report['field_error']['rms'] if report['field_error']['rms'] is not None else float('nan'):.4f}",
+        ("converged" if report["converged"] else f"NOT converged: {report['reason']}")
+        + f"; {report['timing']['total_s']:.1f} s; wrote {out}",
+    ]
+    print("\n".join(lines), file=stream)

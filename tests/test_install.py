@@ -1,0 +1,127 @@
+"""Virgin-stress installation by inverse displacement, at reduced size (full size: test_install_slow)."""
+import json
+
+import numpy as np
+import pytest
+
+from coupling.install import install, make_assembly, prepare_zone, summary
+from coupling.run import run_scene
+from coupling.scene import load_scene
+from coupling.target import build_target
+from dem import stress as dstress
+
+MATERIAL = {"E": 16.5e9, "nu": 0.19, "density": 2600.0}
+
+
+def _scene(polygon, stress=None, mean_radius=0.0406, **extra):
+    raw = {"name": "t", "material": dict(MATERIAL), "domain": {"polygon": polygon, "fixed_point": [0.0, 0.0]},
+           "particles": {"mean_radius": mean_radius, "cv": 0.25, "seed": 3}}
+    raw["virgin_stress"] = stress or {"kind": "uniform", "sxx": -1.33e6, "syy": -6.0e6, "sxy": 0.0}
+    for k, v in extra.items():
+        raw.setdefault(k, {}).update(v)
+    return load_scene(raw)
+
+
+SQUARE = [[-1.25, -1.25], [1.25, -1.25], [1.25, 1.25], [-1.25, 1.25]]      # ~1 000 discs of 40.6 mm
+
+
+@pytest.fixture(scope="module")
+def square_zone():
+    scene = _scene(SQUARE)
+    target = build_target(scene)
+    return scene, target, prepare_zone(scene, target)
+
+
+def test_bonds_carry_nothing_as_generated(square_zone):
+    scene, _, zone = square_zone
+    import dem
+    a, law, damping = make_assembly(zone, 12.5e9, 0.24, scene)
+    s = dem.ExplicitSolver(a, law, damping)
+    assert a.n_bonds > 2.8 * a.n
+    # zero to rounding: |x_j - x_i| - r_i - r_j - g0 is a difference of nearly equal numbers
+    assert np.abs(s.micro_stress(corrected=False)).max() <= 1e-12 * 6.0e6
+    s.run(50)                                          # nothing moves a stress-free bonded assembly
+    assert np.abs(a.x - zone.x_free).max() <= 1e-15
+
+
+def test_the_free_shape_is_the_paper_map_of_the_current_one(square_zone):
+    scene, _, zone = square_zone
+    exx, eyy, _ = zone.dmap.eps[0, 0], zone.dmap.eps[1, 1], zone.dmap.eps[0, 1]
+    # compressive virgin stress: the stress-free square is larger
+    assert exx > 0 or eyy < 0
+    assert np.allclose(zone.free[0], np.asarray(SQUARE) - np.asarray(SQUARE) @ zone.dmap.eps.T)
+    assert np.allclose(zone.dmap.to_current(zone.x_free), zone.x_target)
+
+
+def test_strategies_a_and_b_agree_and_hit_the_target(square_zone):
+    """The paper's tuned (kn, kt/kn) on our packing: both strategies, the same state (Table 3)."""
+    scene, target, zone = square_zone
+    means = {}
+    for strategy in ("A", "B"):
+        res = install(zone, 12.53e9, 0.2423, scene, strategy=strategy)
+        assert res.quasi_static
+        st = summary(zone, res, target)
+        means[strategy] = np.array([st["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")])
+        assert st["relative_error"]["norm"] < 0.02          # uncalibrated on this smaller packing
+    norm = np.linalg.norm(means["A"][:2])
+    assert np.abs(means["A"] - means["B"]).max() <= 0.005 * norm
+
+
+def test_calibrated_run_meets_the_accuracy(tmp_path):
+    scene = _scene(SQUARE, install={"accuracy": 0.005})
+    rep = run_scene(scene, out=tmp_path / "sq", progress=False)
+    assert rep["converged"] and rep["relative_error"]["norm"] <= 0.005
+    t, a = rep["target"], rep["averaged"]
+    for c in ("sxx", "syy"):
+        assert abs(a[c]["mean"] - t[c]) <= 0.005 * abs(t[c])
+    assert len(rep["calibration"]["iterations"]) <= 4
+    on_disk = json.loads((tmp_path / "sq" / "report.json").read_text())
+    for key in ("n_particles", "porosity", "coordination_number", "radius", "contact", "target", "micro",
+                "averaged", "rve_radius", "relative_error", "field_error", "calibration", "strategy",
+                "converged", "steps", "dt", "timing", "handover"):
+        assert key in on_disk, key
+    assert on_disk["schema"] == "insitu.report/1"
+    for png in ("stress_histograms.png", "stress_history.png", "calibration.png", "rve_study.png"):
+        assert (tmp_path / "sq" / png).stat().st_size > 10_000
+
+
+def test_rotated_principal_stresses_in_an_l_shaped_zone(tmp_path):
+    """sxy != 0 in a non-convex zone: each component's mean within 1 % of the target's norm."""
+    ell = [[-1.2, -1.2], [1.2, -1.2], [1.2, 0.0], [0.0, 0.0], [0.0, 1.2], [-1.2, 1.2]]
+    s = {"kind": "uniform", "sxx": -3.0e6, "syy": -5.0e6, "sxy": 1.5e6}
+    rep = run_scene(_scene(ell, s, mean_radius=0.035), out=tmp_path / "l", progress=False)
+    t = np.array([s["sxx"], s["syy"], s["sxy"]])
+    norm = np.sqrt(t[0] ** 2 + t[1] ** 2 + 2 * t[2] ** 2)
+    for j, c in enumerate(("sxx", "syy", "sxy")):
+        assert abs(rep["averaged"][c]["mean"] - t[j]) <= 0.01 * norm, c
+
+
+def test_geostatic_field_in_a_tall_zone(tmp_path):
+    """20 m tall, K0 = 0.5, the particles carry their weight: field error rms <= 3 % (interior)."""
+    zone = [[-2.5, -40.0], [2.5, -40.0], [2.5, -20.0], [-2.5, -20.0]]
+    s = {"kind": "geostatic", "surface_y": 0.0, "K0": 0.5}
+    scene = _scene(zone, s, mean_radius=0.06, domain={"fixed_point": [0.0, -30.0]},
+                   particles={"seed": 1})
+    rep = run_scene(scene, out=tmp_path / "g", progress=False)
+    assert rep["inverse_displacement"]["incompatibility"] < 1e-8
+    assert rep["quasi_static"]["reached"]
+    assert rep["field_error"]["rms"] <= 0.03
+
+
+def test_a_poisson_ratio_bonded_discs_cannot_reach_is_refused(tmp_path):
+    scene = _scene(SQUARE)
+    scene["material"]["nu"] = 0.3
+    with pytest.raises(ValueError, match=r"material\.nu: .*range"):
+        run_scene(scene, out=tmp_path / "x", progress=False)
+    assert not (tmp_path / "x").exists()
+
+
+def test_reaction_correction_restores_boundary_particles(square_zone):
+    """With the correction the boundary particles' micro stress is on the interior's level."""
+    scene, target, zone = square_zone
+    res = install(zone, 12.53e9, 0.2423, scene)
+    plain = dstress.voigt(res.solver.micro_stress(corrected=False))
+    b = zone.boundary
+    ratio_plain = plain[b, 1].mean() / plain[~b, 1].mean()
+    ratio_corr = res.micro[b, 1].mean() / res.micro[~b, 1].mean()
+    assert abs(1 - ratio_corr) < abs(1 - ratio_plain)

@@ -1,0 +1,36 @@
+"""The reference paper's two examples at full size (Tables 2-4): accuracy of the averaged means."""
+from pathlib import Path
+
+import pytest
+
+from coupling.run import run_scene
+from coupling.scene import load_scene
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+pytestmark = pytest.mark.slow
+
+
+def _means(rep):
+    return {c: rep["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")}
+
+
+def test_paper_square_strategies_a_and_b(tmp_path):
+    rep = run_scene(EXAMPLES / "paper_square.toml", out=tmp_path / "a", progress=False)
+    assert rep["converged"] and len(rep["calibration"]["iterations"]) <= 4
+    t, m = rep["target"], _means(rep)
+    for c in ("sxx", "syy"):
+        assert abs(m[c] - t[c]) <= 0.005 * abs(t[c]), c
+    scene = load_scene(EXAMPLES / "paper_square.toml")
+    scene["install"].update(strategy="B", calibrate=False)
+    scene["contact"].update(kn=rep["contact"]["kn"], kt_kn=rep["contact"]["kt_kn"])
+    b = _means(run_scene(scene, out=tmp_path / "b", progress=False))
+    for c in ("sxx", "syy"):
+        assert abs(b[c] - m[c]) <= 0.005 * abs(m[c]), c           # Table 3 against Table 2
+
+
+def test_paper_arbitrary_shape(tmp_path):
+    rep = run_scene(EXAMPLES / "paper_arbitrary.toml", out=tmp_path / "arb", progress=False)
+    assert rep["converged"] and len(rep["calibration"]["iterations"]) <= 4
+    t, m = rep["target"], _means(rep)
+    for c in ("sxx", "syy"):
+        assert abs(m[c] - t[c]) <= 0.005 * abs(t[c]), c
