@@ -76,3 +76,39 @@ def test_bench_packing_prints_json():
     row = json.loads(p.stdout)
     assert set(row) == {"bench", "particles", "seconds", "particles_per_s"}
     assert row["bench"] == "packing" and 1800 <= row["particles"] <= 2200
+
+
+SMALL_RUN = """
+name = "small"
+[material]
+E = 16.5e9
+nu = {nu}
+density = 2600.0
+[virgin_stress]
+kind = "uniform"
+sxx = -1.33e6
+syy = -6.0e6
+[domain]
+polygon = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
+[particles]
+mean_radius = 0.0406
+"""
+
+
+def test_run_exit_status_and_report(tmp_path):
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL_RUN.format(nu=0.19))
+    p = insitu("run", str(scene), "--out", str(tmp_path / "out"))
+    assert p.returncode == 0, p.stderr
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert rep["converged"] and rep["relative_error"]["norm"] <= 0.005
+    assert "converged" in p.stdout and "small" in p.stdout
+
+
+def test_run_refuses_a_poisson_ratio_out_of_reach(tmp_path):
+    scene = tmp_path / "soft.toml"
+    scene.write_text(SMALL_RUN.format(nu=0.35))
+    p = insitu("run", str(scene), "--out", str(tmp_path / "out"))
+    assert p.returncode == 2
+    assert "material.nu" in p.stderr and "0.2509" in p.stderr and "Traceback" not in p.stderr
+    assert not (tmp_path / "out").exists()
