@@ -19,11 +19,7 @@ def _cell_pairs(x, r, gap_max, cell, nx, ny, x0, y0):
         cy = min(max(int((x[p, 1] - y0) / cell), 0), ny - 1)
         cid[p] = cy * nx + cx
     # counting sort of particles by cell (stable: ascending particle index)
-    start = np.zeros(ncell + 1, np.int64)
-    for p in range(n):
-        start[cid[p] + 1] += 1
-    for c in range(ncell):
-        start[c + 1] += start[c]
+    start = _bucket_starts(cid, ncell)
     fill = start[:-1].copy()
     order = np.empty(n, np.int64)
     for p in range(n):
@@ -97,14 +93,21 @@ def _scan_row(cy, nx, ny, start, xs, rs, order, gap_max, at, pi, pj, gap, write)
 
 
 @numba.njit(cache=True)
+def _bucket_starts(key, nbins):
+    """Offsets of a counting sort: entries with key b go to [start[b], start[b + 1])."""
+    start = np.zeros(nbins + 1, np.int64)
+    for k in range(key.shape[0]):
+        start[key[k] + 1] += 1
+    for b in range(nbins):
+        start[b + 1] += start[b]
+    return start
+
+
+@numba.njit(cache=True)
 def _sorted_pairs(pi, pj, gap, n):
     """The pairs sorted by (i, j): counting sort on i, insertion sort of each (short) run of j."""
     m = pi.shape[0]
-    start = np.zeros(n + 1, np.int64)
-    for k in range(m):
-        start[pi[k] + 1] += 1
-    for i in range(n):
-        start[i + 1] += start[i]
+    start = _bucket_starts(pi, n)
     fill = start[:-1].copy()
     si = np.empty(m, np.int64)
     sj = np.empty(m, np.int64)
