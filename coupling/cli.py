@@ -97,6 +97,28 @@ def _run(args):
     return exit_status(report)
 
 
+def _relations(args):
+    from dem import calibrate
+    from .progress import Progress
+
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"--out: cannot create {out} ({e.strerror or e})") from None
+    if args.regenerate:
+        bar = Progress("relations")
+        table = calibrate.regenerate(out / "micro_relations.json", progress=lambda k, n: bar.update(k / n))
+        bar.done(f"wrote {out / 'micro_relations.json'}")
+        table = calibrate.load_table(out / "micro_relations.json")
+    else:
+        table = calibrate.load_table()
+    calibrate.plot_relations(table, out / "micro_relations.png")
+    lo, hi = calibrate.reachable_nu(table)
+    print(f"E/kn and nu against kt/kn: {out / 'micro_relations.png'}; reachable nu [{lo:.4f}, {hi:.4f}]")
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="insitu", description=(
         "Virgin-stress installation in DEM subdomains of continuum rock models."))
@@ -109,6 +131,13 @@ def build_parser():
     k.add_argument("scene", help="scene file (TOML)")
     k.add_argument("--out", default=None, help="output folder (default out/<scene name>)")
     k.set_defaults(func=_pack)
+    m = sub.add_parser("relations", help="plot the micro-parameter relations (the paper's Fig. 9); "
+                                         "--regenerate measures them again on fresh packings")
+    m.add_argument("--out", default="out/relations", help="output folder (default out/relations)")
+    m.add_argument("--regenerate", action="store_true",
+                   help="recompute the table (8 packings x 23 kt/kn values, ~35 s) into --out; "
+                        "copy it to dem/data/micro_relations.json to ship it")
+    m.set_defaults(func=_relations)
     b = sub.add_parser("bench", help="run a benchmark, print one JSON object a line")
     b.add_argument("name", help="benchmark: dem | packing")
     b.add_argument("--sizes", default=None,

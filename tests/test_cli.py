@@ -112,3 +112,10 @@ def test_run_refuses_a_poisson_ratio_out_of_reach(tmp_path):
     assert p.returncode == 2
     assert "material.nu" in p.stderr and "0.2509" in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "out").exists()
+
+
+def test_relations_plots_the_shipped_table(tmp_path):
+    p = insitu("relations", "--out", str(tmp_path / "rel"))
+    assert p.returncode == 0, p.stderr
+    assert "[0.0014, 0.2509]" in p.stdout
+    assert (tmp_path / "rel" / "micro_relations.png").stat().st_size > 20_000
