@@ -782,8 +782,10 @@ def _grain_lattice(loops, grid, n, rng, grain=6.0):
     pts = pts + (seeds + shift)[:, None, :]
     owner = np.repeat(np.arange(k), len(base))
     pts = pts.reshape(-1, 2)
-    _, nearest = cKDTree(seeds).query(pts)
+    seed_tree = cKDTree(seeds)
+    _, nearest = seed_tree.query(pts)
     p = pts[nearest == owner]
+    p = np.vstack([p, _grain_overhang(p, seeds, seed_tree, th, shift, h, 1.5 * g + h, lo, hi, grid)])
     p = p + rng.uniform(-0.1 * h, 0.1 * h, p.shape)
     p = p[np.all((p >= lo) & (p <= hi), axis=1)]
     p = p[inside_kernel(np.ascontiguousarray(p), grid.a, grid.b)]
@@ -791,6 +793,41 @@ def _grain_lattice(loops, grid, n, rng, grain=6.0):
     p = p[s > 0.3 * h]
     order = np.lexsort((p[:, 0], np.floor((p[:, 1] - lo[1]) / (4.0 * h))))   # rows: memory locality
     return np.ascontiguousarray(p[order])
+
+
+def _grain_overhang(p, seeds, seed_tree, th, shift, h, reach, lo, hi, grid):
+    """Lattice points of the grains whose Voronoi cell reaches farther than ``reach`` from the seed.
+
+    Random seeds leave some cells larger than the patch generated for each grain (more often at the
+    boundary, and somewhere in any large domain); without these points such a cell keeps a hole that
+    the growth cannot close and the fit tears the discs around it off tangency.
+    """
+    from scipy.spatial import cKDTree
+
+    nx, ny = (max(int(np.ceil((hi[d] - lo[d]) / h)), 1) for d in (0, 1))
+    gx, gy = np.meshgrid(lo[0] + (np.arange(nx) + 0.5) * h, lo[1] + (np.arange(ny) + 0.5) * h)
+    probe = np.column_stack([gx.ravel(), gy.ravel()])
+    probe = probe[inside_kernel(np.ascontiguousarray(probe), grid.a, grid.b)]
+    if len(p) == 0 or len(probe) == 0:
+        return np.zeros((0, 2))
+    gap, _ = cKDTree(p).query(probe)
+    hole = probe[gap > 1.2 * h]
+    if len(hole) == 0:
+        return np.zeros((0, 2))
+    _, own = seed_tree.query(hole)
+    out = []
+    for kk in np.unique(own):
+        far = np.max(np.linalg.norm(hole[own == kk] - seeds[kk], axis=1)) + 2.0 * h
+        m = int(np.ceil(far / h)) + 2
+        i, j = np.meshgrid(np.arange(-m, m + 1), np.arange(-m, m + 1))
+        base = np.column_stack([(i + 0.5 * (j % 2)).ravel() * h, j.ravel() * 0.5 * np.sqrt(3) * h])
+        rad = np.linalg.norm(base, axis=1)
+        base = base[(rad > reach) & (rad <= far)]                  # beyond what the patch already holds
+        c, s_ = np.cos(th[kk]), np.sin(th[kk])
+        q = base @ np.array([[c, s_], [-s_, c]]) + seeds[kk] + shift[kk]
+        _, nearest = seed_tree.query(q)
+        out.append(q[nearest == kk])
+    return np.vstack(out)
 
 
 def _push_inside(x, r, grid):

@@ -235,3 +235,20 @@ def test_quality_warnings_name_what_a_near_monodisperse_request_spoils():
     x, r = P.pack(loops, 0.005, 0.05, seed=1)
     warnings = " | ".join(quality_warnings(packing_statistics(x, r, loops), 0.05))
     assert "coordination_number" in warnings and "porosity" in warnings
+
+
+def test_start_lattice_leaves_no_hole_in_a_tall_zone():
+    """Voronoi grains larger than their patch once left a hole of ~10 radii at a wall (5 m x 20 m, seed 3):
+    the fit then tore a fan of discs off tangency (coordination 2-4 there, 5.75 overall)."""
+    from scipy.spatial import cKDTree
+    loops = P.prepare_loops([np.array([[-2.5, -40], [2.5, -40], [2.5, -20], [-2.5, -20]], float)])
+    grid = P.BoundaryGrid(loops, 3.0 * 0.06 * 2.2)
+    n = 7400
+    x = P._grain_lattice(loops, grid, n, np.random.default_rng(3))
+    h = np.sqrt(2.0 * 100.0 / (np.sqrt(3.0) * n))
+    gx, gy = np.meshgrid(np.linspace(-2.5 + h, 2.5 - h, 40), np.linspace(-40 + h, -20 - h, 160))
+    gap, _ = cKDTree(x).query(np.column_stack([gx.ravel(), gy.ravel()]))
+    assert gap.max() <= 1.3 * h
+    loops = [loops[0]]
+    xp, rp = P.pack(loops, 0.06, 0.25, seed=3)
+    assert packing_statistics(xp, rp, loops)["coordination_number"] >= 5.8
