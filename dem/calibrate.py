@@ -503,9 +503,11 @@ def first_guess(E, nu, table=None):
         raise ValueError(f"E: expected a positive Young's modulus in Pa, got {E!r}")
     kt, nu_of, e_of = _curves(table)
     lo, hi = float(nu_of(kt[-1])), float(nu_of(kt[0]))
-    if not (lo <= nu <= hi):
+    tol = 1e-12 * max(abs(hi), 1.0)                 # the table's own end values, to rounding
+    if not (lo - tol <= nu <= hi + tol):
         raise ValueError(f"nu: {nu!r} is outside the range bonded discs reach with kt/kn in "
                          f"[{kt[0]:g}, {kt[-1]:g}]: nu in [{lo:.4f}, {hi:.4f}]")
+    nu = min(max(float(nu), lo), hi)
     if nu == hi:
         ratio = float(kt[0])
     elif nu == lo:

@@ -110,12 +110,16 @@ def test_run_refuses_a_poisson_ratio_out_of_reach(tmp_path):
     scene.write_text(SMALL_RUN.format(nu=0.35))
     p = insitu("run", str(scene), "--out", str(tmp_path / "out"))
     assert p.returncode == 2
-    assert "material.nu" in p.stderr and "0.2509" in p.stderr and "Traceback" not in p.stderr
+    from dem.calibrate import reachable_nu
+    hi = f"{reachable_nu()[1]:.4f}"                   # the message names the band the table reaches
+    assert "material.nu" in p.stderr and hi in p.stderr and "Traceback" not in p.stderr
     assert not (tmp_path / "out").exists()
 
 
 def test_relations_plots_the_shipped_table(tmp_path):
     p = insitu("relations", "--out", str(tmp_path / "rel"))
     assert p.returncode == 0, p.stderr
-    assert "[0.0014, 0.2509]" in p.stdout
+    from dem.calibrate import reachable_nu
+    lo, hi = reachable_nu()
+    assert f"[{lo:.4f}, {hi:.4f}]" in p.stdout
     assert (tmp_path / "rel" / "micro_relations.png").stat().st_size > 20_000
