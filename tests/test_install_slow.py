@@ -14,12 +14,18 @@ def _means(rep):
     return {c: rep["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")}
 
 
-def test_paper_square_strategies_a_and_b(tmp_path):
-    rep = run_scene(EXAMPLES / "paper_square.toml", out=tmp_path / "a", progress=False)
+def _calibrated_within(rep, accuracy=0.005):
+    """Converged in at most 4 runs, sxx and syy each within ``accuracy`` of its own target."""
     assert rep["converged"] and len(rep["calibration"]["iterations"]) <= 4
     t, m = rep["target"], _means(rep)
     for c in ("sxx", "syy"):
-        assert abs(m[c] - t[c]) <= 0.005 * abs(t[c]), c
+        assert abs(m[c] - t[c]) <= accuracy * abs(t[c]), c
+    return m
+
+
+def test_paper_square_strategies_a_and_b(tmp_path):
+    rep = run_scene(EXAMPLES / "paper_square.toml", out=tmp_path / "a", progress=False)
+    m = _calibrated_within(rep)
     scene = load_scene(EXAMPLES / "paper_square.toml")
     scene["install"].update(strategy="B", calibrate=False)
     scene["contact"].update(kn=rep["contact"]["kn"], kt_kn=rep["contact"]["kt_kn"])
@@ -29,8 +35,4 @@ def test_paper_square_strategies_a_and_b(tmp_path):
 
 
 def test_paper_arbitrary_shape(tmp_path):
-    rep = run_scene(EXAMPLES / "paper_arbitrary.toml", out=tmp_path / "arb", progress=False)
-    assert rep["converged"] and len(rep["calibration"]["iterations"]) <= 4
-    t, m = rep["target"], _means(rep)
-    for c in ("sxx", "syy"):
-        assert abs(m[c] - t[c]) <= 0.005 * abs(t[c]), c
+    _calibrated_within(run_scene(EXAMPLES / "paper_arbitrary.toml", out=tmp_path / "arb", progress=False))
