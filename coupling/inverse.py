@@ -21,7 +21,7 @@ from scipy.sparse.linalg import spsolve
 from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, LinearForm, asm
 from skfem.helpers import ddot, sym_grad
 
-from fem.elasticity import skfem_mesh, strain_from_stress
+from fem.elasticity import skfem_mesh, strain_from_stress, vector_at
 from fem.locate import Locator
 from fem.polygon_mesh import mesh_polygon
 
@@ -88,14 +88,7 @@ class FieldMap:
 
     def _fe(self, x):
         elem, bary = self.locator.find(x, "points", extrapolate=True)
-        b = self.basis
-        t = self.mesh.t[elem]
-        nod = b.nodal_dofs
-        vals = np.einsum("mk,cmk->mc", bary * (2 * bary - 1), self._u[nod[:, t]])
-        f = b.mesh.t2f[:, elem]
-        for k, (i, j) in enumerate(((0, 1), (1, 2), (0, 2))):
-            vals += (4 * bary[:, i] * bary[:, j])[:, None] * self._u[b.facet_dofs[:, f[k]]].T
-        return vals
+        return vector_at(self.basis, self._u, elem, bary)
 
     def _at(self, x):
         """u at x: the FE field inside the zone, its affine part outside (for x0 off the zone)."""

@@ -160,6 +160,39 @@ def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, or
     return Solution(basis, u, corner_stress(basis, u, E, nu))
 
 
+#: corner pairs of the element edges in scikit-fem's t2f order (the mid-side DOFs of P2)
+_EDGES = ((0, 1), (1, 2), (0, 2))
+
+
+def vector_at(basis, u, elements, bary):
+    """A P1 or P2 vector field with DOFs ``u`` at points given by element and barycentric coordinates.
+
+    Parameters
+    ----------
+    basis : skfem.Basis
+        ``ElementVector(ElementTriP1())`` or ``ElementVector(ElementTriP2())`` on a MeshTri whose
+        element columns are in the order of the barycentric coordinates (:func:`skfem_mesh`).
+    u : (N,) float
+        DOFs.
+    elements : (m,) int
+    bary : (m, 3) float
+        As :meth:`fem.locate.Locator.find` returns them (may extrapolate: negative entries).
+
+    Returns
+    -------
+    (m, 2) float
+    """
+    t = basis.mesh.t[:, elements].T                    # (m, 3) corner nodes
+    corners = u[basis.nodal_dofs[:, t]]                # (2, m, 3)
+    if basis.facet_dofs.size == 0:                     # P1: no mid-side DOFs
+        return np.einsum("mk,cmk->mc", bary, corners)
+    vals = np.einsum("mk,cmk->mc", bary * (2 * bary - 1), corners)
+    f = basis.mesh.t2f[:, elements]
+    for k, (i, j) in enumerate(_EDGES):
+        vals += (4 * bary[:, i] * bary[:, j])[:, None] * u[basis.facet_dofs[:, f[k]]].T
+    return vals
+
+
 def corner_stress(basis, u, E, nu):
     """(k, 3, 3) stress at each element's corners from displacement DOFs ``u``."""
     cb = Basis(basis.mesh, basis.elem, quadrature=_CORNERS)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from skfem import Basis, ElementTriP1
 
-from .elasticity import check_material, skfem_mesh, solve_elastic
+from .elasticity import check_material, skfem_mesh, solve_elastic, vector_at
 from .locate import Locator
 from .mesh import MeshError, read_msh
 from .zone import loop_dof_nodes, zone_loops
@@ -20,10 +20,6 @@ from .zone import loop_dof_nodes, zone_loops
 #: gravitational acceleration [m/s^2]
 G = 9.81
 LOADS = ("gravity", "geostatic", "uniform")
-
-# P2 shape functions at barycentric coordinates: corners, then the mid-side nodes of
-# the element's facets in skfem's t2f order (edges t0-t1, t1-t2, t0-t2)
-_MID = ((0, 1), (1, 2), (0, 2))
 
 
 class FarField:
@@ -124,20 +120,7 @@ class FarField:
             return None
         x = np.atleast_2d(np.asarray(points, float))
         elem, bary = self.locator.find(x, "displacement points")
-        return self._interpolate_u(elem, bary)
-
-    def _interpolate_u(self, elem, bary):
-        b = self.solution.basis
-        u = self.solution.u
-        nod = b.nodal_dofs                               # (2, n_vertices)
-        t = self.mesh.t[elem]
-        if self.order == 1:
-            return np.einsum("mk,cmk->mc", bary, u[nod[:, t]])
-        vals = np.einsum("mk,cmk->mc", bary * (2 * bary - 1), u[nod[:, t]])
-        f = self.skm.t2f[:, elem]                        # (3, m)
-        for k, (i, j) in enumerate(_MID):
-            vals += (4 * bary[:, i] * bary[:, j])[:, None] * u[b.facet_dofs[:, f[k]]].T
-        return vals
+        return vector_at(self.solution.basis, self.solution.u, elem, bary)
 
     def gauss_points(self, group=None, intorder=2):
         """Quadrature points of the mesh (or of one surface ``group``).

@@ -302,3 +302,21 @@ def test_polygon_mesh_fills_the_zone_with_its_hole():
     assert e.max() <= 0.2 * 1.5
     edge = m.lines["boundary"]
     assert np.isclose(np.linalg.norm(m.p[edge[:, 0]] - m.p[edge[:, 1]], axis=1).sum(), 14.0 + 4.0)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_vector_field_evaluation_matches_scikit_fem_probes(order):
+    """fem.elasticity.vector_at against skfem's own interpolation at random points."""
+    from skfem import Basis, ElementTriP1, ElementTriP2, ElementVector, MeshTri
+    from fem.elasticity import skfem_mesh, vector_at
+    m = MeshTri.init_tensor(np.linspace(0, 2, 6), np.linspace(0, 1, 4))
+    mesh = FEMesh(m.p.T, m.t.T)
+    basis = Basis(skfem_mesh(mesh), ElementVector(ElementTriP2() if order == 2 else ElementTriP1()))
+    u = np.random.default_rng(5).normal(size=basis.N)
+    rng = np.random.default_rng(6)
+    e = rng.integers(0, len(mesh.t), 50)
+    b = rng.dirichlet(np.ones(3), 50)
+    x = np.einsum("mk,mkd->md", b, mesh.p[mesh.t[e]])
+    probes = basis.probes(x.T)                           # (2 m, N): x components, then y
+    ref = (probes @ u).reshape(2, -1).T
+    assert np.allclose(vector_at(basis, u, e, b), ref, atol=1e-12)
