@@ -49,9 +49,10 @@ def _parts(s):
 
 
 def frob(s):
-    """Frobenius norm of a plane stress (sxx, syy, sxy)."""
+    """Frobenius norm of plane stresses ``(..., 3)`` = (sxx, syy, sxy): a float for one, an array for many."""
     s = np.asarray(s, float)
-    return float(np.sqrt(s[0] ** 2 + s[1] ** 2 + 2 * s[2] ** 2))
+    n = np.sqrt(s[..., 0] ** 2 + s[..., 1] ** 2 + 2 * s[..., 2] ** 2)
+    return float(n) if n.ndim == 0 else n
 
 
 def next_parameters(kn, kt_kn, averaged, target, relations, history):

@@ -19,6 +19,7 @@ from dem.geometry import boundary_distance, domain_area
 from dem.packing import pack
 from dem.packing_quality import packing_statistics
 
+from .calibration import frob
 from .inverse import displacement_map, free_loops
 
 #: quasi-static: the mean unbalanced force of the free particles below this fraction of the mean pair force
@@ -109,6 +110,7 @@ class Installed:
     quasi_static: bool
     ratio: float
     history: dict = field(default_factory=dict)
+    seconds: float = 0.0         # wall time of the run [s] (set by the caller that times it)
 
 
 def make_assembly(zone, kn, kt_kn, scene):
@@ -162,15 +164,17 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None):
     total = n_load + n_relax
     tracked = {} if not track else {
         "micro": (lambda sv: dstress.voigt(sv.micro_stress(corrected=True)), list(track))}
-    report = (lambda k, n, off=0: progress((off + k) / total)) if progress else None
-    solver.run(n_load, monitor_every=20, track=tracked, progress=report)
+    def report(offset):
+        return (lambda k, n: progress((offset + k) / total)) if progress else None
+
+    solver.run(n_load, monitor_every=20, track=tracked, progress=report(0))
     a.x[moving] = zone.x_target[moving]            # the rounding of n_load velocity steps
     interior = np.flatnonzero(~zone.boundary)
     if strategy == "A":
         a.release(interior)
     a.fix(np.flatnonzero(zone.boundary))
-    report2 = (lambda k, n: progress((n_load + k) / total)) if progress else None
-    quasi = solver.run(n_relax, monitor_every=20, track=tracked, until_ratio=RELAX_RATIO, progress=report2)
+    quasi = solver.run(n_relax, monitor_every=20, track=tracked, until_ratio=RELAX_RATIO,
+                       progress=report(n_load))
     ratio = solver.unbalanced_ratio()
     quasi = bool(quasi or ratio < RELAX_RATIO)
     micro = dstress.voigt(solver.micro_stress(corrected=True))
@@ -185,14 +189,13 @@ def summary(zone, result, target):
     a = result.assembly
     t = target.stress_at(a.x)
     t_mean = t.mean(axis=0)
-    norm = _frob(t_mean)
+    norm = frob(t_mean)
     avg_mean = np.nanmean(result.averaged, axis=0)
     rel = {k: float((avg_mean[j] - t_mean[j]) / norm) for j, k in enumerate(("sxx", "syy", "sxy"))}
-    rel["norm"] = float(_frob(avg_mean - t_mean) / norm)
+    rel["norm"] = float(frob(avg_mean - t_mean) / norm)
     inner = dstress.interior_mask(a.x, zone.loops, result.r_rve)
     if np.any(inner):
-        tn = np.array([_frob(v) for v in t[inner]])
-        err = np.array([_frob(v) for v in result.averaged[inner] - t[inner]]) / tn
+        err = frob(result.averaged[inner] - t[inner]) / frob(t[inner])
         field_error = {"rms": float(np.sqrt(np.mean(err**2))), "max": float(err.max()),
                        "n_interior": int(inner.sum())}
     else:
@@ -205,12 +208,6 @@ def summary(zone, result, target):
         "relative_error": rel,
         "field_error": field_error,
     }
-
-
-def _frob(s):
-    """Frobenius norm of a plane stress given as (sxx, syy, sxy)."""
-    s = np.asarray(s, float)
-    return float(np.sqrt(s[0] ** 2 + s[1] ** 2 + 2 * s[2] ** 2))
 
 
 def packing_figures(result, zone, scene):

@@ -9,7 +9,7 @@ import dem
 from dem import stress as dstress
 
 from . import plots
-from .calibration import Relations, next_parameters
+from .calibration import Relations, frob, next_parameters
 from .install import install, packing_figures, prepare_zone, summary
 from .output import output_folder, write_json, write_particles_vtp
 from .progress import Progress
@@ -128,7 +128,7 @@ def _within(stats, accuracy):
     if stats["relative_error"]["norm"] > accuracy:
         return False
     t = stats["target"]
-    norm = np.sqrt(t["sxx"] ** 2 + t["syy"] ** 2 + 2 * t["sxy"] ** 2)
+    norm = frob([t["sxx"], t["syy"], t["sxy"]])
     return all(abs(stats["averaged"][c]["mean"] - t[c]) <= accuracy * abs(t[c])
                for c in ("sxx", "syy", "sxy") if abs(t[c]) >= 0.1 * norm)
 

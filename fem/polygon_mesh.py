@@ -45,8 +45,7 @@ def mesh_polygon(loops, size, name="zone"):
         gmsh.option.setNumber("Mesh.MeshSizeMax", size)
         gmsh.option.setNumber("Mesh.Algorithm", 6)
         gmsh.model.mesh.generate(2)
-        _, coords, _ = gmsh.model.mesh.getNodes()
-        tags, _, _ = gmsh.model.mesh.getNodes()
+        tags, coords, _ = gmsh.model.mesh.getNodes()
         xy = coords.reshape(-1, 3)[:, :2]
         index = {int(t): k for k, t in enumerate(tags)}
         _, _, tri_nodes = gmsh.model.mesh.getElements(2, surf)
