@@ -326,11 +326,10 @@ class FarField:
         n = len(self.mesh.p)
         pts = np.column_stack([self.mesh.p, np.zeros(n)])
         disp = np.zeros((n, 3))
-        if self.solution is not None:
-            disp[:, :2] = self.solution.displacement_at_nodes()
         if self.solution is None:
             centre = self._formula(self.mesh.p[self.mesh.t].mean(axis=1))
         else:
+            disp[:, :2] = self.solution.displacement_at_nodes()
             centre = self.solution.corner_stress.mean(axis=1)
         groups = list(self.mesh.surfaces)
         m = meshio.Mesh(pts, [("triangle", self.mesh.t)],

@@ -99,7 +99,7 @@ def read_msh(path):
     return from_meshio(m, str(path))
 
 
-_TRI = {"triangle": None, "triangle6": None, "quad": None, "quad8": None, "quad9": None}
+_TRI = ("triangle", "triangle6", "quad", "quad8", "quad9")
 _LINE = ("line", "line3")
 _VOLUME = ("tetra", "tetra10", "hexahedron", "hexahedron20", "hexahedron27", "wedge", "pyramid")
 
