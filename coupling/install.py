@@ -162,8 +162,9 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None):
     moving = np.ones(a.n, bool) if strategy == "A" else zone.boundary
     a.prescribe_velocity(np.flatnonzero(moving), v[moving])
     total = n_load + n_relax
+    # the callable returns the tracked particles' rows only, so the ids index into those rows
     tracked = {} if not track else {
-        "micro": (lambda sv: dstress.voigt(sv.micro_stress(corrected=True)), list(track))}
+        "micro": (lambda sv: dstress.voigt(sv.micro_stress(corrected=True, ids=track)), np.arange(len(track)))}
     def report(offset):
         return (lambda k, n: progress((offset + k) / total)) if progress else None
 

@@ -318,12 +318,17 @@ class ExplicitSolver:
         return ratio
 
     # ---------------------------------------------------------------- output
-    def contact_forces(self):
+    def contact_forces(self, pairs=None):
         """Pair forces at the present configuration, without advancing.
 
         Evaluates the pair kernel on copies of the tangential springs and pair
         states (the increment of the step just taken included), so positions
         and forces belong to the same instant.
+
+        Parameters
+        ----------
+        pairs : (q,) int or bool mask, optional
+            Only these pairs (default all).
 
         Returns
         -------
@@ -336,30 +341,38 @@ class ExplicitSolver:
         """
         a = self.a
         law = self.law
-        f = np.zeros((a.n_pairs, 4))
-        kernels.pair_forces(a.x, a.v, a.omega, a.r, a.pi, a.pj, a.g0, a.ut.copy(),
-                            a.state.copy(), self.sm, self.cfn, self.cft, law.kn, law.kt, law.friction,
+        sel = np.arange(a.n_pairs) if pairs is None else np.arange(a.n_pairs)[pairs]
+        f = np.zeros((len(sel), 4))
+        kernels.pair_forces(a.x, a.v, a.omega, a.r, a.pi[sel], a.pj[sel], a.g0[sel], a.ut[sel],
+                            a.state[sel], self.sm[sel], self.cfn, self.cft, law.kn, law.kt, law.friction,
                             law.tensile_strength, law.shear_strength,
                             self.dt if self.steps > 0 else 0.0, f)
         act = np.any(f != 0.0, axis=1)
-        pi, pj = a.pi[act], a.pj[act]
+        pi, pj = a.pi[sel][act], a.pj[sel][act]
         dxy = a.x[pj] - a.x[pi]
         d = np.hypot(dxy[:, 0], dxy[:, 1])
         ai = a.r[pi] + 0.5 * (d - a.r[pi] - a.r[pj])
         cp = a.x[pi] + dxy * (ai / d)[:, None]
         return pi, pj, cp, f[act, :2]
 
-    def micro_stress(self, corrected=True):
-        """Micro stress of every particle (Eq. 25) [Pa], (n, 2, 2).
+    def micro_stress(self, corrected=True, ids=None):
+        """Micro stress (Eq. 25) [Pa], (n, 2, 2), or (k, 2, 2) for particles ``ids``.
 
         ``corrected`` adds the reactions of constrained particles (kinematic
         or rotation-fixed) by the paper's correction (Eqs. 26-27), see
-        :func:`dem.stress.reaction_correction`.
+        :func:`dem.stress.reaction_correction`. With ``ids`` only their own
+        pairs are evaluated (cheap enough to follow a particle every few steps).
         """
         a = self.a
-        pi, pj, cp, f = self.contact_forces()
+        pairs = None
+        if ids is not None:
+            ids = np.asarray(ids, np.int64)
+            mine = np.zeros(a.n, bool)
+            mine[ids] = True
+            pairs = mine[a.pi] | mine[a.pj]
+        pi, pj, cp, f = self.contact_forces(pairs)
         s = stress.micro_stress(a.x, a.r, pi, pj, cp, f)
         if corrected:
             s = stress.reaction_correction(s, a.r, a.reaction, a.reaction_moment,
                                            a.kinematic | a.rot_fixed)
-        return s
+        return s if ids is None else s[ids]

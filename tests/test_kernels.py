@@ -115,3 +115,15 @@ def test_results_bit_identical_on_one_and_two_threads():
         out.append(json.loads(p.stdout.strip().splitlines()[-1]))
     assert out[0]["threads"] == 1 and out[1]["threads"] == 2
     assert out[0]["digest"] == out[1]["digest"]
+
+
+def test_micro_stress_of_some_particles_equals_their_rows_of_all():
+    x, r = jittered_polydisperse(600, 0.01, seed=4)
+    a = dem.Assembly.from_discs(x, r, 2700.0, gravity=(0, -9.81))
+    dem.bond(a, 0.2 * r.min())
+    a.fix(a.x[:, 1] < a.x[:, 1].min() + 0.015)
+    s = dem.ExplicitSolver(a, dem.ContactLaw(1e9, 3e8), dem.Damping(0.4, 0.4, 0.8, 0.8))
+    s.run(200)
+    ids = np.array([3, 17, 250, 599, 3])
+    for corrected in (False, True):
+        assert np.array_equal(s.micro_stress(corrected, ids=ids), s.micro_stress(corrected)[ids])
