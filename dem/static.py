@@ -260,7 +260,6 @@ class StaticSystem:
         Particles held because the loads drove a mechanism stay held for the
         later solves of this system (the matrix is factorised again once).
         """
-        a = self.assembly
         given = _prescribed(displacement, self.prescribed)
         f = self.loads(gravity)
         spin = self.rot_zero & ~(self.rot_fixed | self.held) & (f[:, 2] != 0)
