@@ -205,6 +205,7 @@ def summary(zone, result, target):
         "target": {k: float(t_mean[j]) for j, k in enumerate(("sxx", "syy", "sxy"))},
         "micro": dstress.statistics(result.micro),
         "averaged": dstress.statistics(result.averaged[~np.isnan(result.averaged[:, 0])]),
+        "averaged_interior": dstress.statistics(result.averaged[inner]) if np.any(inner) else None,
         "rve_radius": float(result.r_rve),
         "relative_error": rel,
         "field_error": field_error,

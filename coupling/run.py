@@ -103,7 +103,8 @@ def run_scene(source, out=None, progress=True):
     report.update(stats)
     report["calibration"] = {"iterations": iterations}
     report.update({
-        "strategy": s_in["strategy"], "converged": converged, "reason": "; ".join(reasons) or None,
+        "strategy": s_in["strategy"], "accuracy": s_in["accuracy"], "converged": converged,
+        "reason": "; ".join(reasons) or None,
         "steps": int(result.steps), "dt": float(result.dt),
         "quasi_static": {"reached": bool(result.quasi_static), "unbalanced_ratio": float(result.ratio)},
         "inverse_displacement": {"kind": type(zone.dmap).__name__, "incompatibility": zone.dmap.incompatibility,
@@ -182,6 +183,7 @@ def exit_status(report):
 def print_summary(report, out, stream=sys.stdout):
     """A one-screen summary of a run."""
     e = report["relative_error"]
+    ai = report.get("averaged_interior")
     lines = [
         f"{report['name']}: {report['n_particles']} particles, porosity {report['porosity']:.3f}, "
         f"coordination {report['coordination_number']:.2f}",
@@ -191,8 +193,9 @@ def print_summary(report, out, stream=sys.stdout):
         "target   " + "  ".join(f"{c} {report['target'][c] / 1e6:9.4f}" for c in ("sxx", "syy", "sxy")) + " MPa",
         "averaged " + "  ".join(f"{c} {report['averaged'][c]['mean'] / 1e6:9.4f}" for c in ("sxx", "syy", "sxy"))
         + " MPa",
-        f"relative error {e['norm']:.4f} (accuracy {report.get('accuracy', '')}), CV sxx "
-        f"{report['averaged']['sxx']['cv'] or 0:.4f}, syy {report['averaged']['syy']['cv'] or 0:.4f}; "
+        f"relative error {e['norm']:.4f} (accuracy {report['accuracy']}), CV sxx "
+        f"{report['averaged']['sxx']['cv'] or 0:.4f}, syy {report['averaged']['syy']['cv'] or 0:.4f}"
+        + (f" (interior {ai['sxx']['cv'] or 0:.4f}, {ai['syy']['cv'] or 0:.4f})" if ai else "") + "; "
         f"field error rms {report['field_error']['rms'] if report['field_error']['rms'] is not None else float('nan'):.4f}",
         ("converged" if report["converged"] else f"NOT converged: {report['reason']}")
         + f"; {report['timing']['total_s']:.1f} s; wrote {out}",
