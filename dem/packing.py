@@ -28,7 +28,7 @@ import numpy as np
 from scipy.spatial import ConvexHull
 from scipy.special import ndtr, ndtri
 
-from . import packing_fit
+from . import packing_fit, packing_repair
 from .geometry import boundary_samples, polygon_area
 from .neighbours import pairs_within_gap
 
@@ -53,6 +53,7 @@ __all__ = [
 POROSITY_GUESS = 0.09        # sets the disc count from the domain area
 CV_MAX = 0.6
 MIN_DISCS = 20
+BOND_TOLERANCE = 0.2         # gap that counts as a contact, fraction of the smallest radius (the paper's)
 BYTES_PER_DISC = 3000        # peak working memory of pack() per disc (measured, with margin)
 
 
@@ -959,6 +960,8 @@ def pack(loops, mean_radius, cv, seed=0, *, max_discs=None, grow_sweeps=40, fit_
             break
     r = _trim_overlaps(x, r, 0.09)
     _snap_to_boundary(x, r, grid, 0.09)
+    x, r = packing_repair.fill_holes(x, r, grid, lo, hi, BOND_TOLERANCE * lo)
+    packing_repair.reseat(x, r, grid, lo, hi, BOND_TOLERANCE * lo)
     s, _ = grid.signed_distance(x)
     r = np.where(s < r, np.maximum(s, 0.5 * lo), r)      # what still pokes out is made tangent
     return x, r
