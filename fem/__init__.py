@@ -6,11 +6,11 @@ finds the DEM zone's boundary loops and interfaces; ``farfield`` joins them
 into :class:`FarField`; ``points`` reads stresses computed by another code;
 ``locate`` finds the element holding a point.
 """
-from .farfield import FarField
+from .farfield import FarField, trace_shapes
 from .locate import OutsideMeshError
 from .mesh import FEMesh, MeshError, read_msh, write_msh
 from .points import PointStress
 from .tunnel import tunnel_mesh
 
 __all__ = ["FarField", "FEMesh", "MeshError", "OutsideMeshError", "PointStress", "read_msh", "tunnel_mesh",
-           "write_msh"]
+           "trace_shapes", "write_msh"]

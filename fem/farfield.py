@@ -231,6 +231,32 @@ class FarField:
             ids = ids[np.sort(first)]
         return ids, self.node_coordinates(ids)
 
+    def interface_edges(self):
+        """The FE edges of the DEM zone's boundary, loop by loop in order, with their trace nodes.
+
+        Returns
+        -------
+        dict
+            ``nodes`` (e, order + 1) int: FE node ids of each edge in trace
+            order (start corner, [mid-side node,] end corner), so that the
+            trace shape functions of :func:`trace_shapes` at the edge
+            coordinate s ∈ [0, 1] belong to these columns; ``a``, ``b``
+            (e, 2): the end corners [m]; ``neighbour`` (e,) str: what lies
+            across; ``loop`` (e,) int: index into :meth:`dem_boundary`.
+        """
+        nv = len(self.mesh.p)
+        rows, a, b, names, loop = [], [], [], [], []
+        for li, lp in enumerate(self._loops):
+            start, end = lp.nodes, np.roll(lp.nodes, -1)
+            cols = [start, nv + lp.facets, end] if self.order == 2 else [start, end]
+            rows.append(np.column_stack(cols))
+            a.append(self.mesh.p[start])
+            b.append(self.mesh.p[end])
+            names += list(lp.neighbour)
+            loop.append(np.full(len(start), li))
+        return {"nodes": np.vstack(rows).astype(np.int64), "a": np.vstack(a), "b": np.vstack(b),
+                "neighbour": np.array(names), "loop": np.concatenate(loop)}
+
     def nodal_forces(self, stress=None):
         """Consistent nodal forces ``f_n = ∫ N_n sigma n ds`` on the DEM zone's boundary [N/m].
 
@@ -257,10 +283,7 @@ class FarField:
         forces = np.zeros((len(ids), 2))
         s_q, w_q = np.polynomial.legendre.leggauss(3)
         s_q, w_q = 0.5 * (s_q + 1.0), 0.5 * w_q
-        if self.order == 1:
-            shape = np.stack([1 - s_q, s_q])                                    # (2, 3)
-        else:
-            shape = np.stack([(1 - s_q) * (1 - 2 * s_q), 4 * s_q * (1 - s_q), s_q * (2 * s_q - 1)])
+        shape = trace_shapes(s_q, self.order).T                                 # (order + 1, 3)
         nv = len(self.mesh.p)
         for lp in self._loops:
             a = self.mesh.p[lp.nodes]
@@ -345,6 +368,30 @@ class FarField:
         return path
 
 
+def trace_shapes(s, order):
+    """Shape functions of an edge's trace at edge coordinates ``s`` ∈ [0, 1].
+
+    Parameters
+    ----------
+    s : (m,) array_like
+        Position along the edge from its start corner (0) to its end (1).
+    order : int
+        1: linear ``[1 - s, s]``; 2: quadratic ``[(1-s)(1-2s), 4s(1-s),
+        s(2s-1)]`` (start corner, mid-side node, end corner).
+
+    Returns
+    -------
+    (m, order + 1) ndarray
+        Each row sums to 1.
+    """
+    s = np.asarray(s, float)
+    if order == 1:
+        return np.column_stack([1.0 - s, s])
+    if order == 2:
+        return np.column_stack([(1.0 - s) * (1.0 - 2.0 * s), 4.0 * s * (1.0 - s), s * (2.0 * s - 1.0)])
+    raise ValueError(f"order: expected 1 or 2, got {order!r}")
+
+
 def _tensor9(s):
     """(m, 9) row-major 3x3 tensors of plane stresses (sxx, syy, sxy); szz left 0."""
     out = np.zeros((len(s), 9))
@@ -352,4 +399,4 @@ def _tensor9(s):
     return out
 
 
-__all__ = ["FarField", "G", "LOADS"]
+__all__ = ["FarField", "G", "LOADS", "trace_shapes"]

@@ -4,7 +4,8 @@
 of a rectangular rock block under a horizontal ground surface holding a
 circular or horseshoe tunnel, surrounded by a DEM zone (a ring about the
 tunnel outline, or a given polygon). The tunnel interior is meshed too: the
-scene is the virgin, pre-excavation state. The three surfaces are conforming
+scene is the virgin, pre-excavation state; the core is its own surface
+``tunnel`` or, with ``core="dem"``, part of the DEM zone. The surfaces are conforming
 (OpenCASCADE boolean fragments) and carry the physical groups of
 :data:`PHYSICAL_GROUPS`. Units are SI: metres, x horizontal, y up.
 """
@@ -23,13 +24,14 @@ PHYSICAL_GROUPS = {
 }
 
 _SHAPES = ("circle", "horseshoe")
+_CORES = ("continuum", "dem")
 
 _MODEL = "insitu_tunnel"
 
 
 def tunnel_mesh(path, *, width=60.0, height=60.0, depth=30.0, shape="circle", radius=3.0,
                 wall_height=None, ring=2.0, dem_polygon=None, h_fine=None, h_coarse=None,
-                surface_y=0.0):
+                surface_y=0.0, core="continuum"):
     """Write a 2D gmsh .msh (format 4.1, first order triangles) of a rock block with a tunnel and a DEM zone.
 
     The block is x in [-width/2, width/2], y in [surface_y - height, surface_y].
@@ -68,6 +70,14 @@ def tunnel_mesh(path, *, width=60.0, height=60.0, depth=30.0, shape="circle", ra
         (raised to ``h_fine`` if smaller).
     surface_y : float
         Height of the ground surface, the block's top edge [m].
+    core : {"continuum", "dem"}
+        ``continuum``: the tunnel core is its own surface ``tunnel`` and the DEM
+        zone is the ring (or polygon) around it, with interfaces to ``rock``
+        and ``tunnel``. ``dem``: the core belongs to the DEM zone (to be
+        excavated there later); there is no ``tunnel`` surface, the tunnel
+        outline is kept as the line group ``tunnel_boundary`` inside the zone
+        and the zone's only interface is to ``rock`` -- whose edges may then
+        be as coarse as the hand-over needs without spoiling the tunnel's shape.
 
     Returns
     -------
@@ -91,12 +101,15 @@ def tunnel_mesh(path, *, width=60.0, height=60.0, depth=30.0, shape="circle", ra
     path = _check_path(path)
     p = _validated(width=width, height=height, depth=depth, shape=shape, radius=radius,
                    wall_height=wall_height, ring=ring, dem_polygon=dem_polygon, h_fine=h_fine,
-                   h_coarse=h_coarse, surface_y=surface_y)
+                   h_coarse=h_coarse, surface_y=surface_y, core=core)
     with _gmsh_session(_options(p)):
         surfaces = _build_geometry(p)
         curves = _classify_curves(surfaces, p)
+        if p["core"] == "dem":
+            surfaces["dem"] = sorted(surfaces["dem"] + surfaces.pop("tunnel"))
         _add_physical_groups(surfaces, curves)
-        _set_size_field(surfaces["dem"], curves["interface"] + curves["tunnel_boundary"], p)
+        zone_curves = curves["interface"] + (curves["tunnel_boundary"] if p["core"] == "continuum" else [])
+        _set_size_field(surfaces["dem"], zone_curves, p)
         gmsh.model.mesh.generate(2)
         gmsh.write(str(path))
     return path
@@ -134,11 +147,13 @@ def _positive(name, value):
 
 
 def _validated(*, width, height, depth, shape, radius, wall_height, ring, dem_polygon, h_fine,
-               h_coarse, surface_y):
+               h_coarse, surface_y, core):
     """The checked parameters as a dict of floats (and the polygon as an (n, 2) array or None)."""
     if shape not in _SHAPES:
         raise ValueError(f"shape must be one of {_SHAPES}, got {shape!r}")
-    p = {"shape": shape, "width": _positive("width", width), "height": _positive("height", height),
+    if core not in _CORES:
+        raise ValueError(f"core must be one of {_CORES}, got {core!r}")
+    p = {"shape": shape, "core": core, "width": _positive("width", width), "height": _positive("height", height),
          "depth": _finite("depth", depth), "radius": _positive("radius", radius),
          "ring": _positive("ring", ring), "surface_y": _finite("surface_y", surface_y)}
     p["wall_height"] = (_positive("wall_height", p["radius"] if wall_height is None else wall_height)
@@ -444,8 +459,10 @@ def _point_xy(point):
 
 
 def _add_physical_groups(surfaces, curves):
-    """Named physical groups of :data:`PHYSICAL_GROUPS`."""
+    """Named physical groups of :data:`PHYSICAL_GROUPS` (those the scene has)."""
     for name, (dim, tag) in PHYSICAL_GROUPS.items():
+        if dim == 2 and name not in surfaces:
+            continue
         entities = surfaces[name] if dim == 2 else curves[name]
         gmsh.model.addPhysicalGroup(dim, entities, tag)
         gmsh.model.setPhysicalName(dim, tag, name)

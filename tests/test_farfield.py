@@ -320,3 +320,31 @@ def test_vector_field_evaluation_matches_scikit_fem_probes(order):
     probes = basis.probes(x.T)                           # (2 m, N): x components, then y
     ref = (probes @ u).reshape(2, -1).T
     assert np.allclose(vector_at(basis, u, e, b), ref, atol=1e-12)
+
+
+def test_trace_shapes_interpolate_their_nodes():
+    """Partition of unity; each shape is 1 at its node and 0 at the others; a quadratic is reproduced."""
+    from fem import trace_shapes
+
+    s = np.linspace(0.0, 1.0, 11)
+    for order, nodes in ((1, [0.0, 1.0]), (2, [0.0, 0.5, 1.0])):
+        n = trace_shapes(s, order)
+        assert np.allclose(n.sum(axis=1), 1.0)
+        assert np.allclose(trace_shapes(np.array(nodes), order), np.eye(order + 1))
+    f = lambda t: 3.0 - 2.0 * t + 5.0 * t**2                        # noqa: E731
+    assert np.allclose(trace_shapes(s, 2) @ f(np.array([0.0, 0.5, 1.0])), f(s))
+
+
+def test_interface_edges_chain_the_zone_boundary(ring_msh):
+    """Edges follow the loops end to end; their trace nodes are the interface nodes (P2: mid-side ones)."""
+    ff = FarField.from_msh(ring_msh, 10e9, 0.25, 2500.0, "uniform", stress=(-1e6, -2e6, 0.0))
+    e = ff.interface_edges()
+    ids, xy = ff.interface_nodes()
+    assert set(np.unique(e["nodes"])) == set(ids.tolist())
+    assert np.allclose(ff.node_coordinates(e["nodes"][:, 0]), e["a"])
+    assert np.allclose(ff.node_coordinates(e["nodes"][:, 1]), 0.5 * (e["a"] + e["b"]))   # straight edges
+    assert np.allclose(ff.node_coordinates(e["nodes"][:, 2]), e["b"])
+    for li in np.unique(e["loop"]):
+        k = e["loop"] == li
+        assert np.allclose(np.roll(e["a"][k], -1, axis=0), e["b"][k])                     # closed chain
+    assert set(e["neighbour"]) == {"rock", "tunnel"}

@@ -234,3 +234,15 @@ def test_caller_gmsh_session_is_left_alone(tmp_path):
     finally:
         gmsh.finalize()
     assert inside == alone
+
+
+def test_core_in_the_dem_zone(tmp_path):
+    """core="dem": the zone is the whole disc of radius R + ring; the tunnel outline stays as a line group."""
+    m = read(tunnel_mesh(tmp_path / "core.msh", core="dem"))
+    assert "tunnel" not in m.cell_sets_dict
+    assert area(m, "dem") == pytest.approx(math.pi * (R + T) ** 2, rel=5e-3)
+    assert area(m, "rock") + area(m, "dem") == pytest.approx(W * H, rel=1e-9)
+    r_in = np.hypot(*(nodes(m, "tunnel_boundary") - [0.0, -DEPTH]).T)
+    assert np.allclose(r_in, R, rtol=1e-6)
+    with pytest.raises(ValueError, match="core"):
+        tunnel_mesh(tmp_path / "bad.msh", core="fe")
