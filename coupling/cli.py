@@ -97,6 +97,19 @@ def _run(args):
     return exit_status(report)
 
 
+def _check(args):
+    from .check import check_scene, format_check
+    from .scene import SceneError
+
+    scene = _load(args.scene)
+    try:
+        c = check_scene(scene)
+    except (SceneError, ValueError) as e:
+        raise InputError(str(e)) from None
+    print(format_check(c))
+    return 0
+
+
 def _relations(args):
     from dem import calibrate
     from .progress import Progress
@@ -127,6 +140,10 @@ def build_parser():
     r.add_argument("scene", help="scene file (TOML)")
     r.add_argument("--out", default=None, help="output folder (default out/<scene name>)")
     r.set_defaults(func=_run)
+    c = sub.add_parser("check", help="validate a scene and print what a run would model (particles, time step, "
+                                     "steps, memory, time) without running it")
+    c.add_argument("scene", help="scene file (TOML)")
+    c.set_defaults(func=_check)
     k = sub.add_parser("pack", help="pack the scene's [domain] as given and report the packing's quality")
     k.add_argument("scene", help="scene file (TOML)")
     k.add_argument("--out", default=None, help="output folder (default out/<scene name>)")

@@ -111,6 +111,7 @@ class Installed:
     ratio: float
     history: dict = field(default_factory=dict)
     seconds: float = 0.0         # wall time of the run [s] (set by the caller that times it)
+    loaded: dict = None          # the state at the end of loading: x, velocity, micro, averaged
 
 
 def make_assembly(zone, kn, kt_kn, scene):
@@ -170,6 +171,10 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None):
 
     solver.run(n_load, monitor_every=20, track=tracked, progress=report(0))
     a.x[moving] = zone.x_target[moving]            # the rounding of n_load velocity steps
+    r_rve = s_in["rve_factor"] * zone.r.max()
+    micro = dstress.voigt(solver.micro_stress(corrected=True))
+    loaded = {"x": a.x.copy(), "velocity": a.v.copy(), "micro": micro,
+              "averaged": dstress.rve_average(a.x, a.r, micro, zone.loops, r_rve)}
     interior = np.flatnonzero(~zone.boundary)
     if strategy == "A":
         a.release(interior)
@@ -179,10 +184,9 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None):
     ratio = solver.unbalanced_ratio()
     quasi = bool(quasi or ratio < RELAX_RATIO)
     micro = dstress.voigt(solver.micro_stress(corrected=True))
-    r_rve = s_in["rve_factor"] * zone.r.max()
     averaged = dstress.rve_average(a.x, a.r, micro, zone.loops, r_rve)
     hist = solver.history.as_arrays()
-    return Installed(a, solver, micro, averaged, r_rve, solver.steps, dt, quasi, ratio, hist)
+    return Installed(a, solver, micro, averaged, r_rve, solver.steps, dt, quasi, ratio, hist, loaded=loaded)
 
 
 def summary(zone, result, target):

@@ -8,10 +8,10 @@ import numpy as np
 import dem
 from dem import stress as dstress
 
-from . import plots
+from . import handover, plots, vtk
 from .calibration import Relations, frob, next_parameters
 from .install import install, packing_figures, prepare_zone, summary
-from .output import output_folder, write_json, write_particles_vtp
+from .output import output_folder, write_json
 from .progress import Progress
 from .scene import load_scene
 from .target import build_target
@@ -77,9 +77,11 @@ def run_scene(source, out=None, progress=True):
     iterations, history, result, stats = [], [], None, None
     t_cal = time.perf_counter()
     track = [_central_particle(zone)]
+    states = [{"x": zone.x_free, "r": zone.r, "boundary": zone.boundary, "stage": "initial (stress-free)"}]
     for k in range(MAX_ITERATIONS if s_in["calibrate"] else 1):
         bar = Progress(f"install {k + 1}", enabled=progress)
         result = _install(zone, kn, kt_kn, scene, track, bar.update)
+        states += _states(zone, result, k + 1)
         stats = summary(zone, result, target)
         avg = [stats["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")]
         iterations.append({"kn": kn, "kt_kn": kt_kn, "sxx": avg[0], "syy": avg[1], "sxy": avg[2],
@@ -110,17 +112,42 @@ def run_scene(source, out=None, progress=True):
         "inverse_displacement": {"kind": type(zone.dmap).__name__, "incompatibility": zone.dmap.incompatibility,
                                  "fixed_point": list(map(float, scene["domain"]["fixed_point"]))},
         "target_description": target.description,
-        "handover": None,
     })
+    hand = _handover(scene, target, zone, result)
+    report["handover"] = None
+    if hand is not None:
+        report["handover"] = handover.summary(hand)
+        report["handover"]["round_trip"] = (handover.round_trip(target.farfield, hand)
+                                            if target.farfield.load == "gravity" else None)
     t_out = time.perf_counter()
     with output_folder(out) as stage:
-        _write(stage, scene, zone, result, stats, iterations, target, track[0])
+        _write(stage, scene, zone, result, stats, iterations, target, track[0], states)
+        if hand is not None:
+            handover.write(hand, stage)
+            vtk.interface(stage / "interface.vtp", hand)
         report["timing"] = {"total_s": 0.0, "packing_s": zone.seconds, "calibration_s": t_done - t_cal,
                             "install_s": float(result.seconds), "output_s": 0.0}
         report["timing"]["output_s"] = time.perf_counter() - t_out
         report["timing"]["total_s"] = time.perf_counter() - t_start
         write_json(stage / "report.json", report)
     return report
+
+
+def _states(zone, result, k):
+    """The particle states of installation run ``k`` for particles.pvd: after loading, after relaxation."""
+    a = result.assembly
+    return [dict(result.loaded, r=zone.r, boundary=zone.boundary, stage=f"run {k} loaded"),
+            {"x": a.x.copy(), "r": zone.r, "velocity": a.v.copy(), "micro": result.micro,
+             "averaged": result.averaged, "boundary": zone.boundary, "stage": f"run {k} relaxed"}]
+
+
+def _handover(scene, target, zone, result):
+    """The interface to the far field, where the DEM zone is the mesh's zone (else None)."""
+    if target.farfield is None or scene["domain"]["polygon"] is not None:
+        return None
+    a = result.assembly
+    ids = np.flatnonzero(zone.boundary)
+    return handover.build(target.farfield, a.x, a.r, ids, a.reaction[ids])
 
 
 def _within(stats, accuracy):
@@ -151,7 +178,7 @@ def _central_particle(zone):
     return int(inner[np.argmin(np.linalg.norm(zone.x_target[inner] - c, axis=1))])
 
 
-def _write(stage, scene, zone, result, stats, iterations, target, tracked):
+def _write(stage, scene, zone, result, stats, iterations, target, tracked, states):
     a = result.assembly
     t = [stats["target"][c] for c in ("sxx", "syy", "sxy")]
     name = scene["name"]
@@ -164,8 +191,20 @@ def _write(stage, scene, zone, result, stats, iterations, target, tracked):
     plots.calibration(stage / "calibration.png", iterations, t)
     factors, values = rve_size_study(a.x, a.r, result.micro, zone.loops, tracked)
     plots.rve_study(stage / "rve_study.png", factors, values, target.stress_at(a.x[[tracked]])[0])
-    write_particles_vtp(stage / "particles.vtp", a.x, a.r, micro_stress=result.micro,
-                        averaged_stress=result.averaged, boundary=zone.boundary.astype(np.int8))
+    if scene["output"]["vtk"]:
+        vtk.particle_series(stage, states)
+        pi, pj, _, force = result.solver.contact_forces()
+        force_all = np.zeros((a.n_pairs, 2))
+        force_all[_pair_rows(a, pi, pj)] = force
+        vtk.bonds(stage / "bonds.vtp", a.x, a.pi, a.pj, force_all, a.state)
+        if target.farfield is not None:
+            target.farfield.write_vtu(stage / "farfield.vtu")
+
+
+def _pair_rows(a, pi, pj):
+    """Rows of the assembly's (pi, pj)-sorted pair list holding the pairs (pi, pj)."""
+    key = a.pi.astype(np.int64) * a.n + a.pj
+    return np.searchsorted(key, np.asarray(pi, np.int64) * a.n + pj)
 
 
 def rve_size_study(x, r, micro, loops, centre, n_cluster=7, factors=(1, 1.5, 2, 2.5, 3, 4, 5, 6, 8)):
@@ -173,6 +212,26 @@ def rve_size_study(x, r, micro, loops, centre, n_cluster=7, factors=(1, 1.5, 2, 
     near = np.argsort(np.linalg.norm(x - x[centre], axis=1))[:n_cluster]
     vals = [dstress.rve_average(x, r, micro, loops, f * r.max(), points=x[near]) for f in factors]
     return list(factors), np.array(vals)
+
+
+#: bounds of the hand-over check (issue 6): resultant and nodal RMS error of the mapped reactions
+FORCE_BALANCE_BOUNDS = {"resultant": 0.005, "nodal_rms": 0.05}
+
+
+def _handover_lines(h):
+    if h is None:
+        return []
+    fb = h["force_balance_error"]
+    lines = [f"hand-over: {h['n_interface_nodes']} FE nodes ({', '.join(h['interfaces'])}), "
+             f"{h['n_boundary_particles']} boundary particles ({h['particles_per_node']['mean']:.0f} per node, "
+             f"at least {h['particles_per_node']['min']}); force balance resultant {fb['resultant']:.2e}, "
+             f"nodal rms {fb['nodal_rms']:.3f}"
+             + (f"; round trip {h['round_trip']['max']:.2e} of {h['round_trip']['scale']:.3g} m"
+                if h.get("round_trip") else "")]
+    if fb["nodal_rms"] > FORCE_BALANCE_BOUNDS["nodal_rms"]:
+        lines.append(f"  note: nodal rms above {FORCE_BALANCE_BOUNDS['nodal_rms']}: the interface nodes gather too few "
+                     "particles; coarsen the FE mesh along the zone (README: sizing the interface)")
+    return lines
 
 
 def exit_status(report):
@@ -197,6 +256,7 @@ def print_summary(report, out, stream=sys.stdout):
         f"{report['averaged']['sxx']['cv'] or 0:.4f}, syy {report['averaged']['syy']['cv'] or 0:.4f}"
         + (f" (interior {ai['sxx']['cv'] or 0:.4f}, {ai['syy']['cv'] or 0:.4f})" if ai else "") + "; "
         f"field error rms {report['field_error']['rms'] if report['field_error']['rms'] is not None else float('nan'):.4f}",
+        *_handover_lines(report.get("handover")),
         ("converged" if report["converged"] else f"NOT converged: {report['reason']}")
         + f"; {report['timing']['total_s']:.1f} s; wrote {out}",
     ]

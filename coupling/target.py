@@ -100,7 +100,9 @@ def build_target(scene):
     else:
         t = Target("farfield", farfield.stress_at, farfield.uniform if farfield.load == "uniform" else None,
                    farfield.load != "uniform", farfield,
-                   f"far field ({farfield.load}) of {farfield.mesh.source}")
+                   f"far field ({farfield.load}) of "
+                   + (farfield.mesh.source if ff_s["mesh"] is not None else "the built-in tunnel scene "
+                      + ", ".join(f"{k} {v}" for k, v in ff_s["tunnel"].items())))
     t.loops = loops
     _check_covered(t, loops)
     return t

@@ -64,11 +64,17 @@ class Solution:
         Displacement DOFs [m].
     corner_stress : (k, 3, 3) float
         ``[element, corner, (sxx, syy, sxy)]`` [Pa].
+    held : (h,) int or None
+        DOFs held against the rigid motion of floating parts (see :func:`solve_elastic`).
+    floating : list of (m,) int or None
+        The corner nodes of each floating part.
     """
 
     basis: Basis
     u: np.ndarray
     corner_stress: np.ndarray
+    held: np.ndarray = None
+    floating: list = None
 
     def displacement_at_nodes(self):
         """(n, 2) displacement [m] at the mesh's corner nodes."""
@@ -95,7 +101,8 @@ def facets_of_edges(m, edges):
     return order[pos]
 
 
-def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, order=2):
+def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, order=2, elements=None,
+                  point_loads=None):
     """Plane-strain elastic solve.
 
     Parameters
@@ -113,17 +120,27 @@ def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, or
         ``sigma n`` (n the outward normal) acts on that part of the boundary.
     order : int
         1 or 2 (Lagrange triangles).
+    elements : (k,) int, optional
+        Solve on these triangles only (e.g. the rock with the DEM zone taken
+        out); DOFs of no such triangle are zero. A part with no fixed DOF
+        (a body left floating) is held at three DOFs -- a node both ways and
+        a second one across -- against rigid motion; its loads should be in
+        balance (what does not balance goes into those supports).
+    point_loads : (dofs, values), optional
+        Forces [N/m] added at displacement DOFs of the basis.
 
     Returns
     -------
     Solution
+        ``held`` lists the DOFs held on floating parts, ``floating`` their
+        corner nodes (empty if none).
     """
     check_material(E, nu)
     fixed, traction = dict(fixed or {}), dict(traction or {})
     mesh.require(lines=list(fixed) + list(traction))
     m = skfem_mesh(mesh)
     elem = ElementVector(ElementTriP2() if order == 2 else ElementTriP1())
-    basis = Basis(m, elem, intorder=2 * order)
+    basis = Basis(m, elem, intorder=2 * order, elements=elements)
     lam, mu = lame(E, nu)
 
     @BilinearForm
@@ -149,6 +166,8 @@ def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, or
             return (sxx * n[0] + sxy * n[1]) * v[0] + (sxy * n[0] + syy * n[1]) * v[1]
 
         f = f + asm(load, fb)
+    if point_loads is not None:
+        np.add.at(f, np.asarray(point_loads[0], np.int64), np.asarray(point_loads[1], float))
     dofs = []
     for name, comps in fixed.items():
         if not comps or set(comps) - {"x", "y"}:
@@ -156,8 +175,43 @@ def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, or
         d = basis.get_dofs(facets=facets_of_edges(m, mesh.lines[name]))
         dofs += [d.all(f"u^{1 if c == 'x' else 2}") for c in comps]
     D = np.unique(np.concatenate(dofs)) if dofs else np.zeros(0, np.int64)
+    held = np.zeros(0, np.int64)
+    if elements is not None:
+        unused = np.flatnonzero(np.asarray(abs(K).sum(axis=1)).ravel() == 0.0)
+        held, floating = _hold_floating(basis, np.asarray(elements), D)
+        D = np.unique(np.concatenate([D, unused, held]))
+    else:
+        floating = []
     u = solve(*condense(K, f, D=D))
-    return Solution(basis, u, corner_stress(basis, u, E, nu))
+    return Solution(basis, u, corner_stress(basis, u, E, nu), held, floating)
+
+
+def _hold_floating(basis, elements, fixed):
+    """Three DOFs per connected part of ``elements`` that has no fixed DOF (none for the others)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    m = basis.mesh
+    t = m.t[:, elements]
+    rows = np.repeat(np.arange(t.shape[1]), 3)
+    node_elem = coo_matrix((np.ones(rows.size), (t.T.ravel(), rows)), shape=(m.p.shape[1], t.shape[1])).tocsr()
+    adj = node_elem.T @ node_elem                          # elements sharing a node
+    n_parts, part = connected_components(adj, directed=False)
+    is_fixed = np.zeros(basis.N, bool)
+    is_fixed[fixed] = True
+    held, floating = [], []
+    for k in range(n_parts):
+        nodes = np.unique(t[:, part == k])
+        dofs = basis.nodal_dofs[:, nodes]
+        if is_fixed[dofs].any():
+            continue
+        xy = m.p[:, nodes]
+        a = int(np.argmin(np.sum((xy - xy.mean(axis=1, keepdims=True)) ** 2, axis=0)))
+        b = int(np.argmax(np.sum((xy - xy[:, [a]]) ** 2, axis=0)))
+        across = 1 if abs(xy[0, b] - xy[0, a]) >= abs(xy[1, b] - xy[1, a]) else 0
+        held += [dofs[0, a], dofs[1, a], dofs[across, b]]
+        floating.append(nodes)
+    return np.array(held, np.int64), floating
 
 
 #: corner pairs of the element edges in scikit-fem's t2f order (the mid-side DOFs of P2)

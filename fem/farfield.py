@@ -310,6 +310,45 @@ class FarField:
                 np.add.at(forces, rows, contrib)
         return ids, forces
 
+    def node_dofs(self, ids):
+        """(k, 2) displacement DOFs (x, y) of FE node ids in the P1/P2 basis of the solution."""
+        if self.solution is None:
+            raise ValueError("node_dofs: the far field has no FE solution (load is not 'gravity')")
+        ids = np.asarray(ids, np.int64)
+        b, nv = self.solution.basis, len(self.mesh.p)
+        out = np.empty((len(ids), 2), np.int64)
+        corner = ids < nv
+        out[corner] = b.nodal_dofs[:, ids[corner]].T
+        out[~corner] = b.facet_dofs[:, ids[~corner] - nv].T
+        return out
+
+    def rock_solution(self, ids, forces):
+        """The gravity solve with the DEM zone taken out and ``forces`` on its interface nodes.
+
+        What a later coupling does at each step: the rock alone, under its own
+        weight, the side rollers and fixed base of the virgin solve, loaded at
+        the FE nodes ``ids`` by ``forces`` (the force the zone exerts on the
+        rock [N/m]). With the consistent nodal forces of the virgin stress
+        (``-nodal_forces()``) it gives back the virgin displacement.
+
+        Returns
+        -------
+        fem.elasticity.Solution
+            On the rock's elements; ``held`` names the DOFs holding a
+            floating part (a tunnel core surrounded by the zone) against
+            rigid motion.
+        """
+        if self.load != "gravity":
+            raise ValueError("rock_solution: needs the far field solved under gravity (load = 'gravity')")
+        rock = np.flatnonzero(self.mesh.group_of_element() != list(self.mesh.surfaces).index(self.dem_group))
+        dofs = self.node_dofs(ids)
+        f = np.asarray(forces, float)
+        if f.shape != dofs.shape:
+            raise ValueError(f"forces: expected {dofs.shape} for {len(dofs)} nodes, got {f.shape}")
+        return solve_elastic(self.mesh, self.E, self.nu, body=(0.0, -self.density * self.g),
+                             fixed={"left": "x", "right": "x", "bottom": "xy"}, order=self.order,
+                             elements=rock, point_loads=(dofs.ravel(), f.ravel()))
+
     def check_inside(self, polygon, name="domain.polygon"):
         """Raise ValueError unless every vertex and edge sample of ``polygon`` lies in the mesh."""
         poly = np.asarray(polygon, float)
@@ -338,12 +377,14 @@ class FarField:
         """Write ``path`` (.vtu) for ParaView, and the Gauss points beside it as ``<stem>_gauss.vtu``.
 
         Point data: ``displacement`` (3-vector, zeros for an assigned stress)
-        and ``stress`` (nodal projection, 3x3 tensor) [Pa]; cell data:
-        ``group`` (index into the field data ``groups``, -1 for none) and
-        ``stress`` (element centroid). The Gauss-point file has ``stress``
-        and ``weight`` [m^2] at each quadrature point.
+        [m] and ``stress`` (nodal projection, 3x3 tensor, components ``XX``
+        ... ``ZZ``) [Pa]; cell data: ``group`` (index into the field data
+        ``groups``, -1 for none) and ``stress`` (element centroid). The
+        Gauss-point file has ``stress`` and ``weight`` [m^2] at each
+        quadrature point. Units are in the field data ``units``. Each file is
+        written under a temporary name and renamed.
         """
-        import meshio
+        import pyvista as pv
 
         path = Path(path)
         n = len(self.mesh.p)
@@ -354,18 +395,40 @@ class FarField:
         else:
             disp[:, :2] = self.solution.displacement_at_nodes()
             centre = self.solution.corner_stress.mean(axis=1)
-        groups = list(self.mesh.surfaces)
-        m = meshio.Mesh(pts, [("triangle", self.mesh.t)],
-                        point_data={"displacement": disp, "stress": _tensor9(self.nodal_stress())},
-                        cell_data={"group": [self.mesh.group_of_element().astype(np.int32)],
-                                   "stress": [_tensor9(centre)]},
-                        field_data={name: np.array([k, 2]) for k, name in enumerate(groups)})
-        m.write(path)
-        xy, w, s = self.gauss_points()
-        q = len(w)
-        meshio.Mesh(np.column_stack([xy, np.zeros(q)]), [("vertex", np.arange(q)[:, None])],
-                    point_data={"stress": _tensor9(s), "weight": w}).write(path.with_name(path.stem + "_gauss.vtu"))
+        grid = pv.UnstructuredGrid({pv.CellType.TRIANGLE: self.mesh.t.astype(np.int64)}, pts)
+        _put(grid.point_data, "displacement", disp)
+        _put(grid.point_data, "stress", _tensor9(self.nodal_stress()))
+        grid.cell_data["group"] = self.mesh.group_of_element().astype(np.int32)
+        _put(grid.cell_data, "stress", _tensor9(centre))
+        grid.field_data["groups"] = np.array(list(self.mesh.surfaces))
+        _save_vtk(grid, path, {"displacement": "m", "stress": "Pa", "group": "-"})
+        xy, w, st = self.gauss_points()
+        cloud = pv.PolyData(np.column_stack([xy, np.zeros(len(w))]))
+        _put(cloud.point_data, "stress", _tensor9(st))
+        cloud.point_data["weight"] = w
+        _save_vtk(cloud, path.with_name(path.stem + "_gauss.vtu"), {"stress": "Pa", "weight": "m^2"},
+                  unstructured=True)
         return path
+
+
+def _put(data, name, values):
+    """A point/cell array, its components named XX..ZZ (9) or X Y Z (3)."""
+    data[name] = values
+    names = {9: ("XX", "XY", "XZ", "YX", "YY", "YZ", "ZX", "ZY", "ZZ"), 3: ("X", "Y", "Z")}.get(values.shape[1], ())
+    arr = data.VTKObject.GetArray(name)
+    for k, c in enumerate(names):
+        arr.SetComponentName(k, c)
+
+
+def _save_vtk(dataset, path, units, unstructured=False):
+    import os
+
+    if unstructured:
+        dataset = dataset.cast_to_unstructured_grid()
+    dataset.field_data["units"] = np.array([f"{k}: {u}" for k, u in units.items()])
+    tmp = path.with_name(path.stem + ".part" + path.suffix)
+    dataset.save(str(tmp), binary=True)
+    os.replace(tmp, path)
 
 
 def trace_shapes(s, order):

@@ -3,6 +3,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 
 def insitu(*args):
     return subprocess.run([sys.executable, "-m", "coupling", *args], capture_output=True, text=True)
@@ -123,3 +125,62 @@ def test_relations_plots_the_shipped_table(tmp_path):
     lo, hi = reachable_nu()
     assert f"[{lo:.4f}, {hi:.4f}]" in p.stdout
     assert (tmp_path / "rel" / "micro_relations.png").stat().st_size > 20_000
+
+
+def test_check_says_what_a_run_would_model(tmp_path):
+    """The estimate of the particle count is within 10 % of what the packing then holds (a small zone:
+    its rim makes the packing a little looser than the estimate assumes)."""
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL_RUN.format(nu=0.19))
+    p = insitu("check", str(scene))
+    assert p.returncode == 0, p.stderr
+    import re
+    n = int(re.search(r"about (\d+) particles", p.stdout).group(1))
+    for word in ("time step", "memory", "time ", "kn ="):
+        assert word in p.stdout
+    from coupling.scene import load_scene
+    from coupling.target import build_target
+    from coupling.install import prepare_zone
+    sc = load_scene(scene)
+    actual = len(prepare_zone(sc, build_target(sc)).r)
+    assert abs(n - actual) <= 0.10 * actual
+    bad = tmp_path / "bad.toml"
+    bad.write_text(SMALL_RUN.format(nu=0.19).replace("mean_radius", "mean_radii"))
+    p = insitu("check", str(bad))
+    assert p.returncode == 2 and "mean_radii" in p.stderr and "Traceback" not in p.stderr
+
+
+def test_an_interrupted_run_leaves_the_previous_results(tmp_path, monkeypatch):
+    """Ctrl-C (or any failure) while writing: the old folder stays whole, no staging folder is left."""
+    from coupling import run as run_mod
+    from coupling.run import run_scene
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL_RUN.format(nu=0.19))
+    out = tmp_path / "out"
+    first = run_scene(scene, out=out, progress=False)
+    before = sorted(p.name for p in out.iterdir())
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(run_mod.plots, "calibration", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_scene(scene, out=out, progress=False)
+    assert sorted(p.name for p in out.iterdir()) == before
+    assert json.loads((out / "report.json").read_text())["n_particles"] == first["n_particles"]
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+@pytest.mark.slow
+def test_tunnel_example_from_the_command_line(tmp_path):
+    """The main job: converged, every output written, the hand-over within its bounds."""
+    out = tmp_path / "tunnel"
+    p = insitu("run", str(EXAMPLES / "tunnel.toml"), "--out", str(out))
+    assert p.returncode == 0, p.stderr
+    for name in ("report.json", "handover.npz", "handover.json", "particles.pvd", "bonds.vtp", "farfield.vtu",
+                 "interface.vtp", "stress_histograms.png"):
+        assert (out / name).is_file(), name
+    rep = json.loads((out / "report.json").read_text())
+    fb = rep["handover"]["force_balance_error"]
+    assert fb["resultant"] <= 0.005 and fb["nodal_rms"] <= 0.05
+    assert rep["handover"]["round_trip"]["max"] <= 0.01
+    assert "hand-over" in p.stdout and "nodal rms" in p.stdout

@@ -279,15 +279,17 @@ def test_dem_group_apart_from_the_rock_is_refused():
 
 
 def test_farfield_vtu_holds_the_fields(user_msh, tmp_path):
-    import meshio
+    import pyvista
     ff = FarField.from_msh(user_msh, E, NU, RHO, "gravity")
     path = ff.write_vtu(tmp_path / "farfield.vtu")
-    m = meshio.read(path)
+    m = pyvista.read(path)
     assert m.point_data["stress"].shape == (len(ff.mesh.p), 9)
     assert np.allclose(m.point_data["stress"][:, [0, 4, 1]], ff.nodal_stress())
+    assert m.point_data.VTKObject.GetArray("stress").GetComponentName(4) == "YY"
     assert np.allclose(m.point_data["displacement"][:, :2], ff.displacement_at(ff.mesh.p), atol=1e-12)
-    assert set(np.unique(m.cell_data["group"][0])) == {0, 1}
-    g = meshio.read(tmp_path / "farfield_gauss.vtu")
+    assert set(np.unique(m.cell_data["group"])) == {0, 1}
+    assert "stress: Pa" in list(m.field_data["units"])
+    g = pyvista.read(tmp_path / "farfield_gauss.vtu")
     xy, w, s = ff.gauss_points()
     assert np.allclose(g.point_data["weight"], w) and np.allclose(g.point_data["stress"][:, 4], s[:, 1])
 

@@ -1,0 +1,105 @@
+"""``insitu check``: validate a scene and say what a run would model, without running it.
+
+The far field is built (mesh, FE solve: seconds) because the DEM zone may be
+its group; the particle count follows from the zone's area; the time step
+and the step counts are measured on a small sample packing of the scene's
+radii and contact parameters (about 2 000 discs, a second); the times use
+the throughput measured on this machine (estimates, good to a factor of 2).
+"""
+import math
+
+import numpy as np
+
+import dem
+from dem.geometry import domain_area
+from dem.packing import BYTES_PER_DISC, estimate_count, pack
+
+from .install import RELAX_CAP
+from .scene import load_scene
+from .target import build_target
+
+#: discs of the sample packing that measures the time step and the throughput
+SAMPLE_DISCS = 2000
+#: packing speed used for the estimate [discs/s] (``insitu bench packing``: 7 500-10 000 here)
+PACKING_RATE = 7000.0
+#: cost of one particle-step of the installation here [s] (tunnel 18 600 discs: 58 ns; arbitrary shape 8 500: 44 ns)
+SECONDS_PER_PARTICLE_STEP = 55e-9
+#: relaxation steps of a typical run in units of relax_time (quasi-static after 0.1-4 times relax_time measured)
+RELAX_TYPICAL = 1.0
+#: DEM state per disc in memory [bytes] (arrays of the assembly and its ~3 pairs, the solver's work arrays)
+DEM_BYTES_PER_DISC = 1200
+
+
+def _sample(scene, kn, kt_kn):
+    """A square sample packing with the scene's radii, bonded: (assembly, law, damping)."""
+    p, c, d = scene["particles"], scene["contact"], scene["damping"]
+    r0, cv = p["mean_radius"], p["cv"]
+    side = math.sqrt(SAMPLE_DISCS * math.pi * r0**2 * (1 + cv**2) / 0.91)
+    x, r = pack([np.array([[0, 0], [side, 0], [side, side], [0, side]], float)], r0, cv, seed=p["seed"])
+    density = scene["material"]["density"] / 0.91
+    a = dem.Assembly.from_discs(x, r, density)
+    dem.bond(a, c["tolerance"] * r.min())
+    law = dem.ContactLaw(kn, kt_kn * kn)
+    return a, law, dem.Damping(d["alpha"], d["alpha"], d["xi"], d["xi"])
+
+
+def check_scene(source):
+    """What a run of the scene would model.
+
+    Returns
+    -------
+    dict
+        ``name``, ``target`` (description), ``zone_area`` [m^2],
+        ``particles`` (estimate), ``contact`` {kn, kt_kn, source}, ``dt`` [s],
+        ``steps`` {loading, relaxation_min (relax_time), relaxation_max (the cap)},
+        ``memory_bytes``, ``seconds`` {packing, per_run, per_run_max, typical} (estimates).
+
+    Raises
+    ------
+    SceneError, ValueError
+        As ``insitu run`` would, before any work.
+    """
+    from .run import first_parameters
+
+    scene = load_scene(source)
+    target = build_target(scene)
+    area = domain_area(target.loops)
+    p, s_in = scene["particles"], scene["install"]
+    n = int(round(estimate_count(area, p["mean_radius"], p["cv"])))
+    kn, kt_kn = first_parameters(scene)
+    a, law, damping = _sample(scene, kn, kt_kn)
+    solver = dem.ExplicitSolver(a, law, damping, dt_safety=s_in["dt_safety"],
+                                allow_unstable=s_in["allow_unstable"])
+    dt = solver.dt
+    n_load = max(1, math.ceil(s_in["loading_time"] / dt))
+    n_relax = math.ceil(s_in["relax_time"] / dt)
+    per_run = (n_load + RELAX_TYPICAL * n_relax) * n * SECONDS_PER_PARTICLE_STEP
+    given = scene["contact"]["kn"] is not None and scene["contact"]["kt_kn"] is not None
+    return {
+        "name": scene["name"], "target": target.description, "zone_area": float(area), "particles": n,
+        "contact": {"kn": kn, "kt_kn": kt_kn, "source": "scene" if given else "relations (first guess)"},
+        "dt": float(dt),
+        "steps": {"loading": n_load, "relaxation_min": n_relax, "relaxation_max": math.ceil(RELAX_CAP * n_relax)},
+        "memory_bytes": int(n * max(BYTES_PER_DISC, DEM_BYTES_PER_DISC)),
+        "seconds": {"packing": n / PACKING_RATE, "per_run": per_run,
+                    "per_run_max": (n_load + RELAX_CAP * n_relax) * n * SECONDS_PER_PARTICLE_STEP,
+                    "typical": n / PACKING_RATE + (2 if s_in["calibrate"] else 1) * per_run},
+        "calibrate": bool(s_in["calibrate"]),
+    }
+
+
+def format_check(c):
+    """The one-screen text of :func:`check_scene`."""
+    s = c["seconds"]
+    return "\n".join([
+        f"{c['name']}: scene valid",
+        f"target     {c['target']}",
+        f"DEM zone   {c['zone_area']:.4g} m2, about {c['particles']} particles",
+        f"contact    kn = {c['contact']['kn']:.4g} Pa, kt/kn = {c['contact']['kt_kn']:.4f} ({c['contact']['source']})",
+        f"time step  {c['dt']:.3g} s; loading {c['steps']['loading']} steps, relaxation until quasi-static, "
+        f"~{c['steps']['relaxation_min']} steps (relax_time), at most {c['steps']['relaxation_max']}",
+        f"memory     about {c['memory_bytes'] / 2**20:.0f} MB at the packing's peak",
+        f"time       packing ~{s['packing']:.0f} s, each installation run ~{s['per_run']:.0f} s "
+        f"(at most {s['per_run_max']:.0f} s); "
+        f"~{s['typical']:.0f} s in all with {'a calibration of usually 1-2 runs' if c['calibrate'] else 'one run'}",
+    ])

@@ -1,0 +1,145 @@
+"""VTK files for ParaView: the particle time series, the bonds, the interface.
+
+Conventions (README, "Opening the results in ParaView"): points in the plane
+z = 0; tensors as 9 components (3x3, row-major) named ``XX`` ... ``ZZ``;
+vectors as 3 components ``X Y Z``; the units of every array in the field
+data string array ``units`` (``"name: unit"`` lines). Each file is written
+under a temporary name and renamed, so a file that exists is complete.
+"""
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+TENSOR = ("XX", "XY", "XZ", "YX", "YY", "YZ", "ZX", "ZY", "ZZ")
+VECTOR = ("X", "Y", "Z")
+
+
+def tensor9(s):
+    """(n, 9) row-major 3x3 tensors of plane stresses ``(sxx, syy, sxy)`` [Pa] (szz = 0)."""
+    s = np.asarray(s, float).reshape(-1, 3)
+    out = np.zeros((len(s), 9))
+    out[:, 0], out[:, 4], out[:, 1], out[:, 3] = s[:, 0], s[:, 1], s[:, 2], s[:, 2]
+    return out
+
+
+def vector3(v):
+    """(n, 3) vectors from (n, 2) ones (z = 0)."""
+    v = np.asarray(v, float).reshape(-1, 2)
+    return np.column_stack([v, np.zeros(len(v))])
+
+
+def _name_components(data, name, names):
+    arr = data.GetArray(name)
+    for k, c in enumerate(names):
+        arr.SetComponentName(k, c)
+
+
+def _attach(data, arrays):
+    """Add ``{name: (values, unit)}`` to a pyvista data-attribute block, naming tensor/vector components."""
+    for name, (values, _) in arrays.items():
+        values = np.asarray(values)
+        data[name] = values
+        if values.ndim == 2 and values.shape[1] == 9:
+            _name_components(data.VTKObject if hasattr(data, "VTKObject") else data, name, TENSOR)
+        elif values.ndim == 2 and values.shape[1] == 3:
+            _name_components(data.VTKObject if hasattr(data, "VTKObject") else data, name, VECTOR)
+
+
+def _save(dataset, path, units):
+    """Write ``dataset`` to ``path`` via a temporary file, with the ``units`` field data."""
+    dataset.field_data["units"] = np.array([f"{k}: {u}" for k, u in units.items()])
+    path = Path(path)
+    tmp = path.with_name(path.stem + ".part" + path.suffix)
+    dataset.save(str(tmp), binary=True)
+    os.replace(tmp, path)
+    return path
+
+
+def particles(path, x, r, *, velocity=None, micro=None, averaged=None, boundary=None, stage=""):
+    """One particle state as ``.vtp``: ``id``, ``radius``, ``velocity``, ``micro_stress``,
+    ``averaged_stress`` (3x3), ``boundary`` (1 for supported particles)."""
+    import pyvista as pv
+
+    n = len(r)
+    poly = pv.PolyData(vector3(x))
+    arrays = {"id": (np.arange(n, dtype=np.int64), "-"), "radius": (np.asarray(r, float), "m"),
+              "velocity": (vector3(np.zeros((n, 2)) if velocity is None else velocity), "m/s"),
+              "micro_stress": (tensor9(np.zeros((n, 3)) if micro is None else micro), "Pa"),
+              "averaged_stress": (tensor9(np.zeros((n, 3)) if averaged is None else averaged), "Pa"),
+              "boundary": (np.zeros(n, np.int8) if boundary is None else np.asarray(boundary, np.int8), "-")}
+    _attach(poly.point_data, arrays)
+    poly.field_data["stage"] = np.array([stage])
+    return _save(poly, path, {k: u for k, (_, u) in arrays.items()})
+
+
+def particle_series(folder, states, name="particles"):
+    """``name.pvd`` and one ``name_NNN.vtp`` per state (dicts of :func:`particles`' arguments).
+
+    The timestep is the state's index; its ``stage`` (e.g. ``run 2 relaxed``)
+    is in each file's field data and in the ``.pvd`` as the dataset's ``name``.
+    The last state is the final one.
+    """
+    folder = Path(folder)
+    root = ET.Element("VTKFile", type="Collection", version="0.1")
+    coll = ET.SubElement(root, "Collection")
+    for k, st in enumerate(states):
+        fname = f"{name}_{k:03d}.vtp"
+        particles(folder / fname, **st)
+        ET.SubElement(coll, "DataSet", timestep=str(k), group="", part="0", file=fname,
+                      name=st.get("stage", ""))
+    path = folder / f"{name}.pvd"
+    tmp = folder / f"{name}.pvd.part"
+    ET.ElementTree(root).write(tmp, xml_declaration=True, encoding="utf-8")
+    os.replace(tmp, path)
+    return path
+
+
+def bonds(path, x, pi, pj, force, state):
+    """Bonds and contacts as lines between particle centres (final state).
+
+    Cell arrays: ``force`` (on i from j, 3-vector) [N/m], ``normal_force``
+    (tension positive) and ``tangential_force`` (along rot90 of the normal
+    from i to j) [N/m], ``broken`` (1 for a broken bond).
+    """
+    import pyvista as pv
+
+    from dem.assembly import BROKEN
+
+    pi, pj = np.asarray(pi, np.int64), np.asarray(pj, np.int64)
+    lines = np.column_stack([np.full(len(pi), 2), pi, pj]).ravel()
+    poly = pv.PolyData(vector3(x), lines=lines if len(pi) else None)
+    d = np.asarray(x)[pj] - np.asarray(x)[pi]
+    n = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+    t = np.column_stack([-n[:, 1], n[:, 0]])
+    f = np.asarray(force, float)
+    arrays = {"force": (vector3(f), "N/m"), "normal_force": (np.einsum("ij,ij->i", f, n), "N/m"),
+              "tangential_force": (np.einsum("ij,ij->i", f, t), "N/m"),
+              "broken": ((np.asarray(state) == BROKEN).astype(np.int8), "-")}
+    _attach(poly.cell_data, arrays)
+    return _save(poly, path, {k: u for k, (_, u) in arrays.items()})
+
+
+def interface(path, h):
+    """The hand-over interface (:class:`coupling.handover.Handover`) as ``.vtp``.
+
+    Points: the FE interface nodes; lines: one per FE edge through its trace
+    nodes (``edge_nodes``). Point arrays ``fe_node_id``, ``interface`` (index into the field
+    data ``interfaces``), ``force_fe`` and ``force_dem`` [N/m] (consistent
+    nodal forces of the virgin stress, mapped DEM reactions),
+    ``force_error`` (their difference), ``particles_gathered``.
+    """
+    import pyvista as pv
+
+    e = np.asarray(h.edge_nodes, np.int64)
+    lines = np.column_stack([np.full(len(e), e.shape[1]), e]).ravel() if len(e) else None
+    poly = pv.PolyData(vector3(h.node_xy), lines=lines)
+    arrays = {"fe_node_id": (np.asarray(h.node_ids, np.int64), "-"),
+              "interface": (np.asarray(h.node_interface, np.int64), "-"),
+              "force_fe": (vector3(h.node_force_fe), "N/m"), "force_dem": (vector3(h.node_force_dem), "N/m"),
+              "force_error": (vector3(h.node_force_dem - h.node_force_fe), "N/m"),
+              "particles_gathered": (h.gathered(), "-")}
+    _attach(poly.point_data, arrays)
+    poly.field_data["interfaces"] = np.array(h.interfaces)
+    return _save(poly, path, {k: u for k, (_, u) in arrays.items()})

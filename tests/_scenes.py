@@ -1,0 +1,19 @@
+"""Small scenes shared by the tests (sized to run in seconds)."""
+
+
+def small_tunnel(core="dem", seed=1):
+    """A 1 m tunnel at 20 m depth, its DEM zone the disc of radius 1.6 m (core included) or the ring.
+
+    Interface edges of about 60 mean radii, so each P2 node gathers ~45 boundary particles.
+    """
+    return {
+        "name": f"small_tunnel_{core}",
+        "material": {"E": 10.0e9, "nu": 0.2, "density": 2600.0},
+        "virgin_stress": {"kind": "farfield"},
+        "farfield": {"load": "gravity", "dem_group": "dem",
+                     "tunnel": {"width": 30.0, "height": 30.0, "depth": 20.0, "radius": 1.0, "ring": 0.6,
+                                "core": core, "h_fine": 1.2, "h_coarse": 4.0}},
+        "domain": {"fixed_point": [0.0, -20.0]},
+        "particles": {"mean_radius": 0.02, "cv": 0.25, "seed": seed},
+        "install": {"accuracy": 0.01},
+    }

@@ -1,0 +1,102 @@
+"""Every VTK output opened by ParaView's own pvpython: what it reads is what was written.
+
+Needs Debian's ``paraview python3-paraview`` (``.ci/run`` installs them); the render check also needs
+``xvfb-run``. Without them the tests are skipped, saying so.
+"""
+import json
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+import pyvista
+
+from coupling import run_scene
+from coupling.pvscripts import script
+from _scenes import small_tunnel
+
+PVPYTHON = shutil.which("pvpython")
+pytestmark = pytest.mark.skipif(PVPYTHON is None, reason="ParaView's pvpython is not installed "
+                                "(Debian: apt-get install paraview python3-paraview xvfb)")
+FILES = ("particles.pvd", "bonds.vtp", "interface.vtp", "farfield.vtu", "farfield_gauss.vtu")
+
+
+@pytest.fixture(scope="module")
+def outputs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("pv") / "out"
+    report = run_scene(small_tunnel("dem"), out=out, progress=False)
+    p = subprocess.run([PVPYTHON, str(script("inspect_outputs.py")), *[str(out / f) for f in FILES]],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return out, report, json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def written(path):
+    """What insitu wrote, read back in this Python (pyvista)."""
+    return pyvista.read(path)
+
+
+def compare(seen, data, kind):
+    arrays = seen[f"{kind}_arrays"]
+    ours = data.point_data if kind == "point" else data.cell_data
+    assert set(arrays) == set(ours.keys())
+    for name in ours.keys():
+        v = np.asarray(ours[name], float).reshape(len(ours[name]), -1)
+        a = arrays[name]
+        assert a["components"] == v.shape[1], name
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        assert np.allclose([r[0] for r in a["range"]], lo, rtol=1e-9, atol=1e-12), name
+        assert np.allclose([r[1] for r in a["range"]], hi, rtol=1e-9, atol=1e-12), name
+        if v.shape[1] == 9:
+            assert a["names"] == ["XX", "XY", "XZ", "YX", "YY", "YZ", "ZX", "ZY", "ZZ"], name
+        elif v.shape[1] == 3:
+            assert a["names"] == ["X", "Y", "Z"], name
+
+
+def test_particle_series(outputs):
+    out, report, seen = outputs
+    s = seen["particles.pvd"]
+    runs = len(report["calibration"]["iterations"])
+    assert s["timesteps"] == list(map(float, range(1 + 2 * runs)))     # initial, then loaded/relaxed per run
+    last = written(out / f"particles_{2 * runs:03d}.vtp")
+    assert s["points"] == last.n_points == report["n_particles"]
+    compare(s, last, "point")
+    assert {"id", "radius", "velocity", "micro_stress", "averaged_stress", "boundary"} <= set(s["point_arrays"])
+    assert any(u.startswith("micro_stress: Pa") for u in s["field"]["units"])
+    # the final averaged stress is the report's
+    yy = np.asarray(last.point_data["averaged_stress"])[:, 4]
+    assert np.mean(yy) == pytest.approx(report["averaged"]["syy"]["mean"], rel=1e-9)
+
+
+def test_bonds(outputs):
+    out, report, seen = outputs
+    s, b = seen["bonds.vtp"], written(out / "bonds.vtp")
+    assert s["points"] == report["n_particles"] and s["cells"] == b.n_cells
+    # every bond is a line (and the few unbonded contacts); none broke in an elastic installation
+    assert s["cells"] >= round(report["coordination_number"] * report["n_particles"] / 2)
+    assert s["cell_arrays"]["broken"]["range"] == [[0.0, 0.0]]
+    compare(s, b, "cell")
+
+
+def test_interface_and_farfield(outputs):
+    out, report, seen = outputs
+    s, i = seen["interface.vtp"], written(out / "interface.vtp")
+    assert s["points"] == report["handover"]["n_interface_nodes"]
+    compare(s, i, "point")
+    for name in ("farfield.vtu", "farfield_gauss.vtu"):
+        f = written(out / name)
+        assert seen[name]["points"] == f.n_points and seen[name]["cells"] == f.n_cells
+        compare(seen[name], f, "point")
+    compare(seen["farfield.vtu"], written(out / "farfield.vtu"), "cell")
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="xvfb-run is not installed (Debian: xvfb)")
+def test_render_through_paraview(outputs, tmp_path):
+    out = outputs[0]
+    png = tmp_path / "tunnel.png"
+    p = subprocess.run(["xvfb-run", "-a", PVPYTHON, str(script("render_tunnel.py")), str(out), str(png)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0 and png.is_file(), p.stderr
+    import matplotlib.image
+    img = matplotlib.image.imread(png)
+    assert img.shape[0] > 500 and img[..., :3].std() > 0.05         # drawn, not blank
