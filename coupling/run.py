@@ -68,7 +68,9 @@ def run_scene(source, out=None, progress=True):
     scene = load_scene(source)
     out = Path(out) if out is not None else Path("out") / scene["name"]
     s_in = scene["install"]
+    bar = Progress("target", enabled=progress)
     target = build_target(scene)
+    bar.done(target.kind + (f" (FE model of {target.farfield.n_nodes()} nodes)" if target.farfield else ""))
     bar = Progress("pack", enabled=progress)
     zone = prepare_zone(scene, target)
     bar.done(f"{len(zone.r)} discs")
@@ -116,10 +118,13 @@ def run_scene(source, out=None, progress=True):
     hand = _handover(scene, target, zone, result)
     report["handover"] = None
     if hand is not None:
+        bar = Progress("hand-over", enabled=progress)
         report["handover"] = handover.summary(hand)
         report["handover"]["round_trip"] = (handover.round_trip(target.farfield, hand)
                                             if target.farfield.load == "gravity" else None)
+        bar.done(f"{len(hand.node_ids)} FE nodes, {len(hand.particle_ids)} particles")
     t_out = time.perf_counter()
+    bar = Progress("output", enabled=progress)
     with output_folder(out) as stage:
         _write(stage, scene, zone, result, stats, iterations, target, track[0], states)
         if hand is not None:
@@ -129,7 +134,9 @@ def run_scene(source, out=None, progress=True):
                             "install_s": float(result.seconds), "output_s": 0.0}
         report["timing"]["output_s"] = time.perf_counter() - t_out
         report["timing"]["total_s"] = time.perf_counter() - t_start
+        report["files"] = sorted([p.name for p in stage.iterdir()] + ["report.json"])
         write_json(stage / "report.json", report)
+    bar.done(f"{len(report['files'])} files")
     return report
 
 
@@ -234,6 +241,13 @@ def _handover_lines(h):
     return lines
 
 
+def _files_line(files):
+    """The output files, a time series as one entry."""
+    steps = [f for f in files if f.startswith("particles_") and f.endswith(".vtp")]
+    rest = [f for f in files if f not in steps]
+    return ", ".join(f"{f} ({len(steps)} steps)" if f == "particles.pvd" else f for f in rest)
+
+
 def exit_status(report):
     """0 converged, 3 ran but not within accuracy or not quasi-static."""
     return 0 if report["converged"] else 3
@@ -260,4 +274,6 @@ def print_summary(report, out, stream=sys.stdout):
         ("converged" if report["converged"] else f"NOT converged: {report['reason']}")
         + f"; {report['timing']['total_s']:.1f} s; wrote {out}",
     ]
+    if report.get("files"):
+        lines.append("files: " + _files_line(report["files"]))
     print("\n".join(lines), file=stream)

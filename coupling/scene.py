@@ -5,6 +5,7 @@ filled in). Anything wrong -- an unknown key, a wrong type, a value out of
 range, an unreadable file -- raises :class:`SceneError` naming the key (or
 file) and what was expected, before any work starts. SI units throughout.
 """
+import difflib
 import math
 import tomllib
 from pathlib import Path
@@ -203,11 +204,18 @@ def load_scene(source):
     return _validate(raw, path)
 
 
+def closest(word, valid):
+    """``"; did you mean 'x'?"`` for the valid name nearest to a misspelt one ("" if none is near)."""
+    near = difflib.get_close_matches(str(word), list(valid), n=1, cutoff=0.6)
+    return f"; did you mean '{near[0]}'?" if near else ""
+
+
 def _validate(raw, path):
     scene = {}
     unknown = set(raw) - set(SCHEMA) - {"name"}
     if unknown:
-        raise SceneError(f"{sorted(unknown)[0]}: unknown section or key (known: name, "
+        bad = sorted(unknown)[0]
+        raise SceneError(f"{bad}: unknown section or key{closest(bad, ['name', *SCHEMA])} (known: name, "
                          f"{', '.join(SCHEMA)})")
     name = raw.get("name", path.stem if path else "scene")
     scene["name"] = _string("name", name)
@@ -221,7 +229,8 @@ def _validate(raw, path):
             raise SceneError(f"{section}: expected a table [{section}], got {_show(table)}")
         extra = set(table) - set(keys)
         if extra:
-            raise SceneError(f"{section}.{sorted(extra)[0]}: unknown key (known: {', '.join(keys)})")
+            bad = sorted(extra)[0]
+            raise SceneError(f"{section}.{bad}: unknown key{closest(bad, keys)} (known: {', '.join(keys)})")
         out = {}
         for key, (check, default) in keys.items():
             full = f"{section}.{key}"

@@ -66,8 +66,12 @@ def test_missing_and_unknown_sections():
     del s["particles"]["mean_radius"]
     with pytest.raises(SceneError, match=r"^particles.mean_radius: required"):
         load_scene(s)
-    with pytest.raises(SceneError, match=r"^materials: unknown"):
+    with pytest.raises(SceneError, match=r"^materials: unknown section or key; did you mean 'material'\?"):
         load_scene(dict(BASE, materials={}))
+    with pytest.raises(SceneError, match=r"^particles.mean_radii: unknown key; did you mean 'mean_radius'\?"):
+        load_scene(with_("particles", "mean_radii", 0.04))
+    with pytest.raises(SceneError, match=r"^install.xyz: unknown key \(known: "):        # nothing near: no guess
+        load_scene(with_("install", "xyz", 1))
     s = copy.deepcopy(BASE)
     del s["domain"]
     with pytest.raises(SceneError, match=r"^domain.polygon: required"):
