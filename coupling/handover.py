@@ -166,6 +166,10 @@ def project_on_edges(x, a, b, chunk=512):
 def build(farfield, x, r, ids, reaction):
     """The hand-over of boundary particles ``ids`` (centres ``x[ids]``) to ``farfield``'s interface.
 
+    Only the zone's interfaces (edges with a continuum surface across, kind
+    ``interface`` of :meth:`fem.FarField.interface_edges`) are handed over;
+    a held particle nearest to an edge on the model's supports is left out.
+
     Parameters
     ----------
     farfield : fem.FarField
@@ -184,24 +188,35 @@ def build(farfield, x, r, ids, reaction):
     Handover
     """
     ids = np.asarray(ids, np.int64)
-    x, r = np.asarray(x, float), np.asarray(r, float)
+    x, r, reaction = np.asarray(x, float), np.asarray(r, float), np.asarray(reaction, float)
     edges = farfield.interface_edges()
-    node_ids, node_xy = farfield.interface_nodes()
+    e_all, _, _ = project_on_edges(x[ids], edges["a"], edges["b"])
+    iface = edges["kind"] == "interface"
+    take = iface[e_all]
+    ids, reaction = ids[take], reaction[take]
+    node_ids, f_fe = farfield.nodal_forces(kinds=("interface",))
     row = {int(i): k for k, i in enumerate(node_ids)}
-    edge_rows = np.vectorize(row.__getitem__, otypes=[np.int64])(edges["nodes"])
-    names = list(dict.fromkeys(edges["neighbour"].tolist()))
-    edge_iface = np.array([names.index(n) for n in edges["neighbour"]], np.int64)
+    sel = np.flatnonzero(iface)
+    edge_rows = np.vectorize(row.__getitem__, otypes=[np.int64])(edges["nodes"][sel]).reshape(len(sel), -1)
+    names = list(dict.fromkeys(edges["neighbour"][sel].tolist()))
+    edge_iface = np.array([names.index(n) for n in edges["neighbour"][sel]], np.int64)
     node_iface = np.full(len(node_ids), -1, np.int64)
     for c in range(edge_rows.shape[1]):
         unset = node_iface[edge_rows[:, c]] < 0
         node_iface[edge_rows[unset, c]] = edge_iface[unset]
-    e, s, _ = project_on_edges(x[ids], edges["a"], edges["b"])
-    _, f_fe = farfield.nodal_forces()
-    h = Handover(farfield.order, names, node_ids, node_xy, node_iface, f_fe, np.zeros_like(f_fe),
-                 ids, x[ids].copy(), r[ids].copy(), np.asarray(reaction, float).copy(), edge_rows,
+    e, s, _ = project_on_edges(x[ids], edges["a"][sel], edges["b"][sel])
+    h = Handover(farfield.order, names, node_ids, farfield.node_coordinates(node_ids), node_iface, f_fe,
+                 np.zeros_like(f_fe), ids, x[ids].copy(), r[ids].copy(), reaction.copy(), edge_rows,
                  edge_iface[e], e, edge_rows[e], s, trace_shapes(s, farfield.order))
     h.node_force_dem = h.to_nodes(h.reaction)
     return h
+
+
+def free_surface(farfield, x, ids):
+    """Which of the particles ``ids`` lie nearest to a traction-free edge of the zone (kind ``free``)."""
+    edges = farfield.interface_edges()
+    e, _, _ = project_on_edges(np.asarray(x, float)[np.asarray(ids, np.int64)], edges["a"], edges["b"])
+    return edges["kind"][e] == "free"
 
 
 def summary(h):

@@ -19,6 +19,7 @@ from dem.geometry import boundary_distance, domain_area
 from dem.packing import pack
 from dem.packing_quality import packing_statistics
 
+from . import handover
 from .calibration import frob
 from .inverse import displacement_map, free_loops
 
@@ -43,7 +44,11 @@ class Zone:
     r : (n,) float
         Radii [m].
     boundary : (n,) bool
-        Particles touching the boundary (within the bond tolerance).
+        Particles held during relaxation: touching the boundary (within the
+        bond tolerance), except where the far field's edge is traction-free.
+    free_surface : (n,) bool
+        Particles touching a traction-free edge (the ground surface, an
+        opening of the far-field mesh): free like the interior.
     density : float
         Particle density rho / (1 - porosity) [kg/m^3].
     gravity : bool
@@ -66,6 +71,7 @@ class Zone:
     porosity: float
     dmap: object
     seconds: float = 0.0
+    free_surface: np.ndarray = None
 
 
 def prepare_zone(scene, target):
@@ -86,8 +92,13 @@ def prepare_zone(scene, target):
     tol = c["tolerance"] * r.min()
     boundary = boundary_distance(x_free, free) - r <= tol
     x_target = dmap.to_current(x_free)
+    free_surface = np.zeros(len(r), bool)
+    if target.farfield is not None and scene["domain"]["polygon"] is None:
+        rim = np.flatnonzero(boundary)               # on a traction-free edge of the far field: not held
+        free_surface[rim[handover.free_surface(target.farfield, x_target, rim)]] = True
+        boundary &= ~free_surface
     return Zone(loops, free, x_free, r, x_target, boundary, m["density"] / (1.0 - porosity), target.gravity,
-                porosity, dmap, seconds)
+                porosity, dmap, seconds, free_surface)
 
 
 def _integration_size(loops, r0):

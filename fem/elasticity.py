@@ -214,6 +214,63 @@ def _hold_floating(basis, elements, fixed):
     return np.array(held, np.int64), floating
 
 
+def boundary_flux(m, order, elements, E, nu, body, u=None, stress=None):
+    """Per DOF, ``∫ (B^T sigma - N^T b) dA`` over ``elements``: the force the rest of the model exerts on them.
+
+    The variationally consistent evaluation of ``∫ N^T sigma n ds`` on the
+    boundary of the element set (divergence theorem): equal to it for an
+    exact stress field, and for an FE solution in exact balance with the
+    elements' body force -- its sum is the weight of the set even where the
+    FE stress is not equilibrated pointwise. DOFs inside the set receive the
+    FE residual (zero for a solution).
+
+    Parameters
+    ----------
+    m : skfem.MeshTri
+    order : int
+        1 or 2.
+    elements : (k,) int
+    E, nu : float
+    body : (2,) float
+        Body force per volume [N/m^3].
+    u : (N,) float, optional
+        Displacement DOFs (stress from the strain of ``u``) ...
+    stress : callable, optional
+        ... or ``stress(points (p, 2)) -> (p, 3)`` [Pa].
+
+    Returns
+    -------
+    basis : skfem.Basis
+        The vector basis (its ``nodal_dofs`` / ``facet_dofs`` index the result).
+    f : (N,) float
+    """
+    elem = ElementVector(ElementTriP2() if order == 2 else ElementTriP1())
+    basis = Basis(m, elem, intorder=2 * order, elements=elements)
+    bx, by = (float(c) for c in body)
+
+    @LinearForm
+    def weight(v, w):
+        return bx * v[0] + by * v[1]
+
+    f_body = asm(weight, basis)
+    if u is not None:
+        lam, mu = lame(E, nu)
+
+        @BilinearForm
+        def stiffness(a, v, w):
+            eps = sym_grad(a)
+            return ddot(2 * mu * eps + lam * eye(trace(eps), 2), sym_grad(v))
+        return basis, asm(stiffness, basis) @ u - f_body
+
+    @LinearForm
+    def work(v, w):
+        x = w.x.reshape(2, -1).T
+        sg = np.asarray(stress(x), float).T.reshape((3,) + w.x.shape[1:])
+        g = v.grad
+        return sg[0] * g[0, 0] + sg[1] * g[1, 1] + sg[2] * (g[0, 1] + g[1, 0])
+    return basis, asm(work, basis) - f_body
+
+
 #: corner pairs of the element edges in scikit-fem's t2f order (the mid-side DOFs of P2)
 _EDGES = ((0, 1), (1, 2), (0, 2))
 

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from skfem import Basis, ElementTriP1
 
-from .elasticity import check_material, skfem_mesh, solve_elastic, vector_at
+from .elasticity import boundary_flux, check_material, skfem_mesh, solve_elastic, vector_at
 from .locate import Locator
 from .mesh import MeshError, read_msh
 from .zone import loop_dof_nodes, zone_loops
@@ -242,10 +242,16 @@ class FarField:
             trace shape functions of :func:`trace_shapes` at the edge
             coordinate s ∈ [0, 1] belong to these columns; ``a``, ``b``
             (e, 2): the end corners [m]; ``neighbour`` (e,) str: what lies
-            across; ``loop`` (e,) int: index into :meth:`dem_boundary`.
+            across; ``kind`` (e,) str: ``interface`` (a continuum surface
+            across: the hand-over), ``support`` (the model's boundary where
+            the far field is held: the gravity solve's ``left``, ``right``,
+            ``bottom``, or any outside edge of an assigned stress) or ``free``
+            (a traction-free outside edge of the gravity solve: the ground
+            surface, an opening); ``loop`` (e,) int: index into
+            :meth:`dem_boundary`; ``element`` (e,) int: the zone triangle.
         """
         nv = len(self.mesh.p)
-        rows, a, b, names, loop = [], [], [], [], []
+        rows, a, b, names, loop, elem = [], [], [], [], [], []
         for li, lp in enumerate(self._loops):
             start, end = lp.nodes, np.roll(lp.nodes, -1)
             cols = [start, nv + lp.facets, end] if self.order == 2 else [start, end]
@@ -254,68 +260,127 @@ class FarField:
             b.append(self.mesh.p[end])
             names += list(lp.neighbour)
             loop.append(np.full(len(start), li))
+            elem.append(lp.elements)
+        names = np.array(names)
         return {"nodes": np.vstack(rows).astype(np.int64), "a": np.vstack(a), "b": np.vstack(b),
-                "neighbour": np.array(names), "loop": np.concatenate(loop)}
+                "neighbour": names, "kind": np.array([self._edge_kind(n) for n in names]),
+                "loop": np.concatenate(loop), "element": np.concatenate(elem)}
 
-    def nodal_forces(self, stress=None):
+    #: line groups where the gravity solve holds the model (the rest of its outline is traction-free)
+    SUPPORTS = ("left", "right", "bottom")
+
+    def _edge_kind(self, neighbour):
+        if neighbour in self.mesh.surfaces:
+            return "interface"
+        if self.load == "gravity" and neighbour not in self.SUPPORTS:
+            return "free"
+        return "support"
+
+    def nodal_forces(self, stress=None, kinds=None):
         """Consistent nodal forces ``f_n = ∫ N_n sigma n ds`` on the DEM zone's boundary [N/m].
 
         ``n`` is the zone's outward normal, so ``f`` is the force the
         surrounding material exerts on the zone (what the zone's boundary
-        particles must receive as reactions). Integrated edge by edge with
-        the FE's own shape functions (quadratic for P2) and 3 Gauss points,
-        the stress from the zone-side element.
+        particles must receive as reactions). The virgin stress is evaluated
+        by the divergence theorem over the zone's elements,
+        ``∫ (B^T sigma - N^T b) dA`` (:func:`fem.elasticity.boundary_flux`):
+        variationally consistent, so the forces balance the zone's weight
+        exactly and, loaded on the rock, give the virgin solution back
+        exactly, even on a coarse mesh whose P2 stress is not in pointwise
+        equilibrium. A given ``stress`` field is integrated along the edges
+        instead (the FE's own shape functions, quadratic for P2, and 3 Gauss
+        points per edge).
 
         Parameters
         ----------
         stress : callable, optional
             ``stress(points (m, 2)) -> (m, 3)`` to integrate instead of the
             virgin stress (e.g. a DEM-derived field).
+        kinds : sequence of str, optional
+            Integrate only the edges of these kinds of :meth:`interface_edges`
+            (e.g. ``("interface",)`` for the hand-over); the nodes returned are
+            then those of these edges. Default: every edge.
 
         Returns
         -------
         ids : (k,) int
-            Node ids, as :meth:`interface_nodes`.
+            Node ids, as :meth:`interface_nodes` (or of the chosen edges, in
+            the order they first appear).
         forces : (k, 2) float
         """
-        ids, _ = self.interface_nodes()
+        e = self.interface_edges()
+        keep = np.ones(len(e["a"]), bool) if kinds is None else np.isin(e["kind"], list(kinds))
+        if kinds is None:
+            ids, _ = self.interface_nodes()
+        else:
+            flat = e["nodes"][keep].ravel()
+            _, first = np.unique(flat, return_index=True)
+            ids = flat[np.sort(first)]
         index = {int(i): k for k, i in enumerate(ids)}
         forces = np.zeros((len(ids), 2))
+        if not np.any(keep):
+            return ids, forces
+        if stress is None:
+            return ids, self._flux(ids, e, keep)
         s_q, w_q = np.polynomial.legendre.leggauss(3)
         s_q, w_q = 0.5 * (s_q + 1.0), 0.5 * w_q
         shape = trace_shapes(s_q, self.order).T                                 # (order + 1, 3)
-        nv = len(self.mesh.p)
-        for lp in self._loops:
-            a = self.mesh.p[lp.nodes]
-            b = self.mesh.p[np.roll(lp.nodes, -1)]
-            d = b - a
-            normal = np.column_stack([d[:, 1], -d[:, 0]])     # |d| n: outward (the zone is on the left)
-            pts = a[:, None, :] + s_q[None, :, None] * d[:, None, :]            # (e, 3, 2)
-            if stress is not None:
-                sig = np.asarray(stress(pts.reshape(-1, 2)), float).reshape(len(a), 3, 3)
-            elif self.solution is None:
-                sig = self._formula(pts.reshape(-1, 2)).reshape(len(a), 3, 3)
-            else:
-                bary = self.locator.barycentric(pts.reshape(-1, 2), np.repeat(lp.elements, 3))
-                cs = self.solution.corner_stress[np.repeat(lp.elements, 3)]
-                sig = np.einsum("mk,mkc->mc", bary, cs).reshape(len(a), 3, 3)
-            tx = sig[..., 0] * normal[:, None, 0] + sig[..., 2] * normal[:, None, 1]
-            ty = sig[..., 2] * normal[:, None, 0] + sig[..., 1] * normal[:, None, 1]
-            t = np.stack([tx, ty], axis=-1) * w_q[None, :, None]                # (e, 3, 2), |d| included
-            ends = [lp.nodes, np.roll(lp.nodes, -1)]
-            nodes = [ends[0], nv + lp.facets, ends[1]] if self.order == 2 else ends
-            for k, nd in enumerate(nodes):
-                contrib = np.einsum("q,eqc->ec", shape[k], t)
-                rows = np.array([index[int(i)] for i in nd])
-                np.add.at(forces, rows, contrib)
+        a, b, elem, nodes = e["a"][keep], e["b"][keep], e["element"][keep], e["nodes"][keep]
+        d = b - a
+        normal = np.column_stack([d[:, 1], -d[:, 0]])         # |d| n: outward (the zone is on the left)
+        pts = (a[:, None, :] + s_q[None, :, None] * d[:, None, :]).reshape(-1, 2)   # (e * 3, 2)
+        if stress is not None:
+            sig = np.asarray(stress(pts), float)
+        elif self.solution is None:
+            sig = self._formula(pts)
+        else:
+            bary = self.locator.barycentric(pts, np.repeat(elem, 3))
+            sig = np.einsum("mk,mkc->mc", bary, self.solution.corner_stress[np.repeat(elem, 3)])
+        sig = sig.reshape(len(a), 3, 3)
+        tx = sig[..., 0] * normal[:, None, 0] + sig[..., 2] * normal[:, None, 1]
+        ty = sig[..., 2] * normal[:, None, 0] + sig[..., 1] * normal[:, None, 1]
+        t = np.stack([tx, ty], axis=-1) * w_q[None, :, None]                    # (e, 3, 2), |d| included
+        rows = np.vectorize(index.__getitem__, otypes=[np.int64])(nodes)         # (e, order + 1)
+        for k in range(rows.shape[1]):
+            np.add.at(forces, rows[:, k], np.einsum("q,eqc->ec", shape[k], t))
         return ids, forces
 
-    def node_dofs(self, ids):
-        """(k, 2) displacement DOFs (x, y) of FE node ids in the P1/P2 basis of the solution."""
-        if self.solution is None:
+    def _flux(self, ids, edges, keep):
+        """Virgin-stress nodal forces at ``ids`` by the flux of the zone elements along the chosen edges."""
+        zone = self.mesh.surfaces[self.dem_group]
+        body = (0.0, 0.0) if self.load == "uniform" else (0.0, -self.density * self.g)
+        if self.solution is not None:
+            basis, f = boundary_flux(self.skm, self.order, zone, self.E, self.nu, body, u=self.solution.u)
+        else:
+            basis, f = boundary_flux(self.skm, self.order, zone, self.E, self.nu, body, stress=self._formula)
+        forces = f[self.node_dofs(ids, basis)]
+        if not np.all(keep):
+            # a node shared with an edge left out: only the part its chosen edges carry (the trace share)
+            forces = forces * self._edge_share(ids, edges, keep)[:, None]
+        return forces
+
+    def _edge_share(self, ids, edges, keep):
+        """Fraction of each node's boundary length (trace-weighted) that lies on the chosen edges."""
+        length = np.linalg.norm(edges["b"] - edges["a"], axis=1)
+        w = np.array([1.0 / 6, 2.0 / 3, 1.0 / 6]) if self.order == 2 else np.array([0.5, 0.5])   # ∫ N ds / length
+        index = {int(i): k for k, i in enumerate(ids)}
+        on, total = np.zeros(len(ids)), np.zeros(len(ids))
+        for row, (nodes, ln, k) in enumerate(zip(edges["nodes"], length, keep)):
+            for c, nd in enumerate(nodes):
+                j = index.get(int(nd))
+                if j is None:
+                    continue
+                total[j] += w[c] * ln
+                if k:
+                    on[j] += w[c] * ln
+        return np.where(total > 0, on / np.maximum(total, 1e-300), 0.0)
+
+    def node_dofs(self, ids, basis=None):
+        """(k, 2) displacement DOFs (x, y) of FE node ids in the P1/P2 basis of the solution (or ``basis``)."""
+        if basis is None and self.solution is None:
             raise ValueError("node_dofs: the far field has no FE solution (load is not 'gravity')")
         ids = np.asarray(ids, np.int64)
-        b, nv = self.solution.basis, len(self.mesh.p)
+        b, nv = basis if basis is not None else self.solution.basis, len(self.mesh.p)
         out = np.empty((len(ids), 2), np.int64)
         corner = ids < nv
         out[corner] = b.nodal_dofs[:, ids[corner]].T

@@ -107,3 +107,32 @@ def test_a_ring_around_a_continuum_core_hands_over_both_interfaces(tmp_path):
     assert ho["force_balance_error"]["resultant"] <= FORCE_BALANCE_BOUNDS["resultant"]
     assert ho["force_balance_error"]["nodal_rms"] <= FORCE_BALANCE_BOUNDS["nodal_rms"]
     assert ho["round_trip"]["floating"] == 1 and ho["round_trip"]["max"] <= 0.01
+
+
+@pytest.mark.slow
+def test_a_users_mesh_with_an_opening_hands_over_the_rock_side_only(tmp_path):
+    """A user's second-order model whose DEM zone holds an opening (a traction-free edge of the gravity
+    solve): the particles there are not held (no reaction), and only the edges bordering the continuum
+    are handed over, within the bounds."""
+    from _meshes import sloping_model_with_opening
+    from coupling.install import prepare_zone
+    from coupling.scene import load_scene
+    from coupling.target import build_target
+    msh = sloping_model_with_opening(tmp_path / "model.msh", order=2, h_min=3.0, h_max=5.0)
+    scene = {"material": {"E": 16.5e9, "nu": 0.19, "density": 2600.0}, "virgin_stress": {"kind": "farfield"},
+             "farfield": {"mesh": str(msh), "load": "gravity", "dem_group": "dem"},
+             "domain": {"fixed_point": [0.0, -12.0]}, "particles": {"mean_radius": 0.05},
+             "damping": {"alpha": 0.7, "xi": 0.1}, "install": {"accuracy": 0.01}}
+    sc = load_scene(scene)
+    zone = prepare_zone(sc, build_target(sc))
+    near = np.hypot(zone.x_target[:, 0], zone.x_target[:, 1] + 12.0) < 2.6     # the square's sides: 5 m off
+    rim = zone.boundary | zone.free_surface
+    assert rim[near].sum() > 50 and zone.free_surface[near & rim].all() and not zone.boundary[near].any()
+    assert not zone.free_surface[~near].any()
+    report = run_scene(scene, out=tmp_path / "out", progress=False)
+    ho = report["handover"]
+    assert ho["interfaces"] == ["ground"]
+    assert ho["force_balance_error"]["resultant"] <= FORCE_BALANCE_BOUNDS["resultant"]
+    assert ho["force_balance_error"]["nodal_rms"] <= FORCE_BALANCE_BOUNDS["nodal_rms"]
+    h = handover.load(tmp_path / "out")
+    assert np.all(np.hypot(h.node_xy[:, 0], h.node_xy[:, 1] + 12.0) > 4.9)             # no opening node
