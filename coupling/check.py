@@ -24,6 +24,8 @@ SAMPLE_DISCS = 2000
 PACKING_RATE = 7000.0
 #: cost of one particle-step of the installation here [s] (tunnel 18 600 discs: 58 ns; arbitrary shape 8 500: 44 ns)
 SECONDS_PER_PARTICLE_STEP = 55e-9
+#: cost of one static installation per disc [s] (paper square, 4 060 discs: 0.18 s)
+SECONDS_PER_STATIC_DISC = 50e-6
 #: relaxation steps of a typical run in units of relax_time (quasi-static after 0.1-4 times relax_time measured)
 RELAX_TYPICAL = 1.0
 #: DEM state per disc in memory [bytes] (arrays of the assembly and its ~3 pairs, the solver's work arrays)
@@ -59,9 +61,10 @@ def check_scene(source):
     SceneError, ValueError
         As ``insitu run`` would, before any work.
     """
-    from .run import first_parameters
+    from .run import choose_strategy, first_parameters
 
     scene = load_scene(source)
+    strategy, _ = choose_strategy(scene)
     target = build_target(scene)
     area = domain_area(target.loops)
     p, s_in = scene["particles"], scene["install"]
@@ -74,6 +77,9 @@ def check_scene(source):
     n_load = max(1, math.ceil(s_in["loading_time"] / dt))
     n_relax = math.ceil(s_in["relax_time"] / dt)
     per_run = (n_load + RELAX_TYPICAL * n_relax) * n * SECONDS_PER_PARTICLE_STEP
+    per_run_max = (n_load + RELAX_CAP * n_relax) * n * SECONDS_PER_PARTICLE_STEP
+    if strategy == "static":
+        per_run = per_run_max = n * SECONDS_PER_STATIC_DISC
     given = scene["contact"]["kn"] is not None and scene["contact"]["kt_kn"] is not None
     return {
         "name": scene["name"], "target": target.description, "zone_area": float(area), "particles": n,
@@ -82,9 +88,9 @@ def check_scene(source):
         "steps": {"loading": n_load, "relaxation_min": n_relax, "relaxation_max": math.ceil(RELAX_CAP * n_relax)},
         "memory_bytes": int(n * max(BYTES_PER_DISC, DEM_BYTES_PER_DISC)),
         "seconds": {"packing": n / PACKING_RATE, "per_run": per_run,
-                    "per_run_max": (n_load + RELAX_CAP * n_relax) * n * SECONDS_PER_PARTICLE_STEP,
+                    "per_run_max": per_run_max,
                     "typical": n / PACKING_RATE + (2 if s_in["calibrate"] else 1) * per_run},
-        "calibrate": bool(s_in["calibrate"]),
+        "calibrate": bool(s_in["calibrate"]), "strategy": strategy,
     }
 
 
@@ -96,8 +102,9 @@ def format_check(c):
         f"target     {c['target']}",
         f"DEM zone   {c['zone_area']:.4g} m2, about {c['particles']} particles",
         f"contact    kn = {c['contact']['kn']:.4g} Pa, kt/kn = {c['contact']['kt_kn']:.4f} ({c['contact']['source']})",
-        f"time step  {c['dt']:.3g} s; loading {c['steps']['loading']} steps, relaxation until quasi-static, "
-        f"~{c['steps']['relaxation_min']} steps (relax_time), at most {c['steps']['relaxation_max']}",
+        ("strategy   static: one sparse solve per run, no time steps" if c["strategy"] == "static" else
+         f"time step  {c['dt']:.3g} s; loading {c['steps']['loading']} steps, relaxation until quasi-static, "
+         f"~{c['steps']['relaxation_min']} steps (relax_time), at most {c['steps']['relaxation_max']}"),
         f"memory     about {c['memory_bytes'] / 2**20:.0f} MB at the packing's peak",
         f"time       packing ~{s['packing']:.0f} s, each installation run ~{s['per_run']:.0f} s "
         f"(at most {s['per_run_max']:.0f} s); "

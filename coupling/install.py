@@ -123,6 +123,7 @@ class Installed:
     history: dict = field(default_factory=dict)
     seconds: float = 0.0         # wall time of the run [s] (set by the caller that times it)
     loaded: dict = None          # the state at the end of loading: x, velocity, micro, averaged
+    forces: tuple = None         # (pi, pj, force on pi from pj [N/m]) of the final state
 
 
 def make_assembly(zone, kn, kt_kn, scene):
@@ -162,8 +163,10 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None):
     """
     s_in = scene["install"]
     strategy = strategy or s_in["strategy"]
+    if strategy == "static":
+        return install_static(zone, kn, kt_kn, scene, progress=progress)
     if strategy not in ("A", "B"):
-        raise ValueError(f"install.strategy: {strategy!r} is not an explicit strategy (A or B)")
+        raise ValueError(f"install.strategy: {strategy!r} is not a strategy of install (A, B or static)")
     a, law, damping = make_assembly(zone, kn, kt_kn, scene)
     solver = dem.ExplicitSolver(a, law, damping, dt_safety=s_in["dt_safety"],
                                 allow_unstable=s_in["allow_unstable"])
@@ -197,7 +200,37 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None):
     micro = dstress.voigt(solver.micro_stress(corrected=True))
     averaged = dstress.rve_average(a.x, a.r, micro, zone.loops, r_rve)
     hist = solver.history.as_arrays()
-    return Installed(a, solver, micro, averaged, r_rve, solver.steps, dt, quasi, ratio, hist, loaded=loaded)
+    pi, pj, _, force = solver.contact_forces()
+    return Installed(a, solver, micro, averaged, r_rve, solver.steps, dt, quasi, ratio, hist, loaded=loaded,
+                     forces=(pi, pj, force))
+
+
+def install_static(zone, kn, kt_kn, scene, progress=None):
+    """Strategy ``static``: the relaxed state solved directly, as the linear equilibrium of the bonds.
+
+    The boundary particles get their target displacement, the others (and all
+    rotations) are free, the weights load where the field has gravity:
+    :func:`dem.static.solve_static`, one sparse factorisation. It is the state
+    strategies A and B relax to (README: they agree to the solver tolerance);
+    there is no loading history (``steps`` 0, no loaded state).
+    """
+    from dem.static import solve_static, static_micro_stress, static_pair_forces
+
+    a, law, _ = make_assembly(zone, kn, kt_kn, scene)
+    sol = solve_static(a, law, displacement=(zone.x_target - zone.x_free)[zone.boundary], fixed=zone.boundary,
+                       gravity=zone.gravity)
+    micro = dstress.voigt(static_micro_stress(a, law, sol))
+    pi, pj, _, force = static_pair_forces(a, law, sol)
+    a.x = zone.x_free + sol.u
+    a.theta = sol.theta.copy()
+    a.reaction, a.reaction_moment = sol.reaction.copy(), sol.reaction_moment.copy()
+    r_rve = scene["install"]["rve_factor"] * zone.r.max()
+    averaged = dstress.rve_average(a.x, a.r, micro, zone.loops, r_rve)
+    if progress:
+        progress(1.0)
+    quasi = sol.residual <= 1e-6
+    return Installed(a, None, micro, averaged, r_rve, 0, None, quasi, float(sol.residual), {},
+                     forces=(pi, pj, force))
 
 
 def summary(zone, result, target):

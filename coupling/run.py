@@ -1,4 +1,5 @@
 """``insitu run``: the whole installation of a scene, its report and figures."""
+import math
 import sys
 import time
 from pathlib import Path
@@ -68,6 +69,9 @@ def run_scene(source, out=None, progress=True):
     scene = load_scene(source)
     out = Path(out) if out is not None else Path("out") / scene["name"]
     s_in = scene["install"]
+    strategy, why = choose_strategy(scene)
+    scene = {**scene, "install": dict(s_in, strategy=strategy)}
+    s_in = scene["install"]
     bar = Progress("target", enabled=progress)
     target = build_target(scene)
     bar.done(target.kind + (f" (FE model of {target.farfield.n_nodes()} nodes)" if target.farfield else ""))
@@ -107,9 +111,10 @@ def run_scene(source, out=None, progress=True):
     report.update(stats)
     report["calibration"] = {"iterations": iterations}
     report.update({
-        "strategy": s_in["strategy"], "accuracy": s_in["accuracy"], "converged": converged,
+        "strategy": s_in["strategy"], "strategy_reason": why, "accuracy": s_in["accuracy"],
+        "converged": converged,
         "reason": "; ".join(reasons) or None,
-        "steps": int(result.steps), "dt": float(result.dt),
+        "steps": int(result.steps), "dt": None if result.dt is None else float(result.dt),
         "quasi_static": {"reached": bool(result.quasi_static), "unbalanced_ratio": float(result.ratio)},
         "inverse_displacement": {"kind": type(zone.dmap).__name__, "incompatibility": zone.dmap.incompatibility,
                                  "fixed_point": list(map(float, scene["domain"]["fixed_point"]))},
@@ -140,12 +145,32 @@ def run_scene(source, out=None, progress=True):
     return report
 
 
+def choose_strategy(scene):
+    """The installation strategy to run and why: the scene's, or for ``auto`` the cheapest that is exact.
+
+    ``auto``: with unbreakable bonds (the default) the relaxed state is the
+    linear equilibrium of the bonds, so ``static`` gives it in one solve
+    (16x faster than A on the paper's square, the same means to 1e-5);
+    with finite bond strengths bonds may break during loading, which only
+    the explicit strategy A follows.
+    """
+    s = scene["install"]["strategy"]
+    if s != "auto":
+        return s, "as the scene asks"
+    c = scene["contact"]
+    if math.isinf(c["tensile_strength"]) and math.isinf(c["shear_strength"]):
+        return "static", "auto: bonds unbreakable, the relaxed state is the linear equilibrium (one solve)"
+    return "A", "auto: finite bond strengths, bonds may break during loading (explicit strategy A)"
+
+
 def _states(zone, result, k):
     """The particle states of installation run ``k`` for particles.pvd: after loading, after relaxation."""
     a = result.assembly
-    return [dict(result.loaded, r=zone.r, boundary=zone.boundary, stage=f"run {k} loaded"),
-            {"x": a.x.copy(), "r": zone.r, "velocity": a.v.copy(), "micro": result.micro,
-             "averaged": result.averaged, "boundary": zone.boundary, "stage": f"run {k} relaxed"}]
+    loaded = [] if result.loaded is None else [dict(result.loaded, r=zone.r, boundary=zone.boundary,
+                                                    stage=f"run {k} loaded")]
+    return loaded + [{"x": a.x.copy(), "r": zone.r, "velocity": a.v.copy(), "micro": result.micro,
+                      "averaged": result.averaged, "boundary": zone.boundary,
+                      "stage": f"run {k} {'relaxed' if result.loaded is not None else 'static'}"}]
 
 
 def _handover(scene, target, zone, result):
@@ -200,7 +225,7 @@ def _write(stage, scene, zone, result, stats, iterations, target, tracked, state
     plots.rve_study(stage / "rve_study.png", factors, values, target.stress_at(a.x[[tracked]])[0])
     if scene["output"]["vtk"]:
         vtk.particle_series(stage, states)
-        pi, pj, _, force = result.solver.contact_forces()
+        pi, pj, force = result.forces
         force_all = np.zeros((a.n_pairs, 2))
         force_all[_pair_rows(a, pi, pj)] = force
         vtk.bonds(stage / "bonds.vtp", a.x, a.pi, a.pj, force_all, a.state)
@@ -262,7 +287,7 @@ def print_summary(report, out, stream=sys.stdout):
         f"coordination {report['coordination_number']:.2f}",
         f"contact kn = {report['contact']['kn']:.4g} Pa, kt/kn = {report['contact']['kt_kn']:.4f} "
         f"({len(report['calibration']['iterations'])} run(s)), strategy {report['strategy']}, "
-        f"{report['steps']} steps of {report['dt']:.3g} s",
+        + (f"{report['steps']} steps of {report['dt']:.3g} s" if report["dt"] else "linear static solve"),
         "target   " + "  ".join(f"{c} {report['target'][c] / 1e6:9.4f}" for c in ("sxx", "syy", "sxy")) + " MPa",
         "averaged " + "  ".join(f"{c} {report['averaged'][c]['mean'] / 1e6:9.4f}" for c in ("sxx", "syy", "sxy"))
         + " MPa",

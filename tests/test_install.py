@@ -125,3 +125,47 @@ def test_reaction_correction_restores_boundary_particles(square_zone):
     ratio_plain = plain[b, 1].mean() / plain[~b, 1].mean()
     ratio_corr = res.micro[b, 1].mean() / res.micro[~b, 1].mean()
     assert abs(1 - ratio_corr) < abs(1 - ratio_plain)
+
+
+def test_static_strategy_is_the_state_strategy_a_relaxes_to(square_zone):
+    """Strategy static against A relaxed far (unbalanced ratio 1e-7): averaged means within 0.1 %, every
+    particle's averaged stress within 1 % of the target's norm (issue: static solver)."""
+    scene, target, zone = square_zone
+    sc = {**scene, "install": dict(scene["install"], relax_time=0.05)}
+    import coupling.install as ci
+    old = ci.RELAX_RATIO
+    ci.RELAX_RATIO = 1e-7
+    try:
+        a_run = install(zone, 12.53e9, 0.2423, sc, strategy="A")
+    finally:
+        ci.RELAX_RATIO = old
+    s_run = install(zone, 12.53e9, 0.2423, sc, strategy="static")
+    assert a_run.quasi_static and s_run.quasi_static and s_run.steps == 0
+    norm = np.linalg.norm(target.constant[:2])
+    mean_a, mean_s = np.nanmean(a_run.averaged, axis=0), np.nanmean(s_run.averaged, axis=0)
+    assert np.abs(mean_a - mean_s).max() <= 0.001 * norm
+    assert np.nanmax(np.abs(a_run.averaged - s_run.averaged)) <= 0.01 * norm
+    # the reactions the hand-over takes are the same too
+    b = zone.boundary
+    assert np.abs(a_run.assembly.reaction[b] - s_run.assembly.reaction[b]).max() <= \
+        0.01 * np.abs(s_run.assembly.reaction[b]).max()
+
+
+def test_static_strategy_carries_the_weight_of_a_geostatic_zone(tmp_path):
+    """Under gravity the static solve loads the weights: the field error of a tall zone as with A."""
+    scene = _scene([[-2.5, -20.0], [2.5, -20.0], [2.5, 0.0], [-2.5, 0.0]],
+                   {"kind": "geostatic", "K0": 0.5, "surface_y": 0.0}, mean_radius=0.08,
+                   install={"strategy": "static"})
+    rep = run_scene(scene, out=tmp_path / "geo", progress=False)
+    assert rep["strategy"] == "static" and rep["steps"] == 0
+    assert rep["field_error"]["rms"] <= 0.03 and rep["converged"]
+
+
+def test_auto_picks_static_only_where_bonds_cannot_break():
+    from coupling.run import choose_strategy
+    s = _scene(SQUARE, install={"strategy": "auto"})
+    assert choose_strategy(s)[0] == "static"
+    s = _scene(SQUARE, install={"strategy": "auto"}, contact={"tensile_strength": 5e5})
+    strategy, why = choose_strategy(s)
+    assert strategy == "A" and "break" in why
+    assert choose_strategy(_scene(SQUARE, install={"strategy": "B"}))[0] == "B"
