@@ -23,7 +23,7 @@ def _int_list(text, name):
     return values
 
 
-BENCH_SIZES = {"dem": "4000,16000,64000,256000", "packing": "10000,100000,1000000"}
+BENCH_SIZES = {"dem": "4000,16000,64000,256000", "packing": "10000,100000,1000000", "tradeoff": "4000"}
 
 
 def _bench(args):
@@ -41,6 +41,8 @@ def _bench(args):
         raise InputError(f"--repeat: expected a positive number of repetitions, got {args.repeat}")
     if args.threads is not None:
         numba.set_num_threads(args.threads)
+    if args.name == "tradeoff":
+        return _tradeoff(args, sizes)
     for n in sizes:
         if args.name == "dem":
             from dem.benchmark import bench_dem
@@ -49,6 +51,40 @@ def _bench(args):
             from .pack import bench_packing
             row = bench_packing(n)
         print(json.dumps(row), flush=True)
+    return 0
+
+
+def _tradeoff(args, sizes):
+    """Sweep the methods on the paper's square, one packing per size; CSV and PNG into --out."""
+    import math
+
+    from . import tradeoff
+    from .progress import Progress
+
+    out = Path(args.out or "out/tradeoff")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"--out: cannot create {out} ({e.strerror or e})") from None
+    square = Path(__file__).resolve().parents[1] / "examples" / "paper_square.toml"
+    scene = args.scene or square
+    base = tradeoff.load_scene(scene)
+    rows = []
+    for n in sizes:
+        # the mean radius that gives about n discs in the scene's zone (the square: 4 000 at 40.6 mm)
+        r = base["particles"]["mean_radius"] * math.sqrt(4060.0 / n) if args.scene is None else None
+        variants = tradeoff.VARIANTS if n <= 20000 else [v for v in tradeoff.VARIANTS
+                                                         if v[0] == "static" or v[2:] == ({}, None)]
+        bar = Progress(f"tradeoff {n}")
+        for row in tradeoff.sweep(scene, kn=12.55e9 if args.scene is None else None,
+                                  kt_kn=0.2386 if args.scene is None else None, variants=variants,
+                                  mean_radius=r, progress=lambda k, m: bar.update(k / m)):
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+        bar.done()
+    tradeoff.write_csv(out / "tradeoff.csv", rows)
+    tradeoff.plot(out / "tradeoff.png", rows)
+    print(f"wrote {out / 'tradeoff.csv'}, {out / 'tradeoff.png'}", file=sys.stderr)
     return 0
 
 
@@ -156,13 +192,15 @@ def build_parser():
                         "copy it to dem/data/micro_relations.json to ship it")
     m.set_defaults(func=_relations)
     b = sub.add_parser("bench", help="run a benchmark, print one JSON object a line")
-    b.add_argument("name", help="benchmark: dem | packing")
+    b.add_argument("name", help="benchmark: dem | packing | tradeoff")
     b.add_argument("--sizes", default=None,
                    help="particle counts, comma-separated (dem: 4000,16000,64000,256000; "
                         "packing: 10000,100000,1000000)")
     b.add_argument("--steps", type=int, default=None, help="steps timed per size (default: ~3e7 particle-steps)")
     b.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
     b.add_argument("--repeat", type=int, default=3, help="timed repetitions, the fastest reported (default 3)")
+    b.add_argument("--out", default=None, help="tradeoff: folder for tradeoff.csv and tradeoff.png (default out/tradeoff)")
+    b.add_argument("--scene", default=None, help="tradeoff: a scene instead of the paper's square (sizes ignored)")
     b.set_defaults(func=_bench)
     return p
 

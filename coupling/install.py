@@ -138,7 +138,7 @@ def make_assembly(zone, kn, kt_kn, scene):
     return a, law, damping
 
 
-def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None):
+def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None, relax_ratio=None):
     """Kinematic loading to the current configuration, then relaxation (steps 4, 6, 7).
 
     Parameters
@@ -155,7 +155,10 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None):
     progress : callable, optional
         ``progress(fraction)``.
     strategy : str, optional
-        ``"A"`` or ``"B"`` (default: the scene's).
+        ``"A"``, ``"B"`` or ``"static"`` (default: the scene's).
+    relax_ratio : float, optional
+        Unbalanced-force ratio that ends the relaxation (default
+        :data:`RELAX_RATIO`; the trade-off benchmark varies it).
 
     Returns
     -------
@@ -193,10 +196,11 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None):
     if strategy == "A":
         a.release(interior)
     a.fix(np.flatnonzero(zone.boundary))
-    quasi = solver.run(n_relax, monitor_every=20, track=tracked, until_ratio=RELAX_RATIO,
+    relax_ratio = RELAX_RATIO if relax_ratio is None else float(relax_ratio)
+    quasi = solver.run(n_relax, monitor_every=20, track=tracked, until_ratio=relax_ratio,
                        progress=report(n_load))
     ratio = solver.unbalanced_ratio()
-    quasi = bool(quasi or ratio < RELAX_RATIO)
+    quasi = bool(quasi or ratio < relax_ratio)
     micro = dstress.voigt(solver.micro_stress(corrected=True))
     averaged = dstress.rve_average(a.x, a.r, micro, zone.loops, r_rve)
     hist = solver.history.as_arrays()

@@ -1,0 +1,151 @@
+"""``insitu bench tradeoff``: wall time against error for the installation methods (the speed-accuracy chart).
+
+On a scene (default the paper's square) with fixed micro-parameters, each
+method variant installs the virgin stress on the same packing; recorded are
+the wall time of the installation (packing excluded) and its errors: against
+the target (report.json's ``relative_error.norm``, ``field_error.rms``, CVs)
+and against the exact relaxed state (the static equilibrium of the same
+packing: ``method_error`` = the largest deviation of the averaged means,
+``method_field_error`` = the rms per-particle deviation, both over
+‖target‖), which isolates what the method itself costs in accuracy.
+"""
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .calibration import frob
+from .install import install, prepare_zone, summary
+from .scene import load_scene
+from .target import build_target
+
+#: the variants: (method label, strategy, scene overrides {section: {key: value}}, relax_ratio)
+VARIANTS = [
+    ("static", "static", {}, None),
+    ("A", "A", {}, None),
+    ("B", "B", {}, None),
+    ("A", "A", {"install": {"loading_time": 2.5e-4}}, None),
+    ("A", "A", {"install": {"loading_time": 4e-3}}, None),
+    ("A", "A", {}, 1e-2),
+    ("A", "A", {}, 1e-3),
+    ("A", "A", {}, 1e-5),
+    ("A", "A", {"damping": {"alpha": 0.7, "xi": 0.1}}, None),
+    ("A", "A", {"damping": {"alpha": 0.7, "xi": 0.1}}, 1e-3),
+    ("A", "A", {"damping": {"alpha": 0.9, "xi": 0.0}}, None),
+    ("A", "A", {"damping": {"alpha": 0.2, "xi": 0.3}}, None),
+    ("A", "A", {"install": {"dt_safety": 0.3}}, None),
+    ("A", "A", {"install": {"dt_safety": 0.9}}, None),
+    ("B", "B", {"damping": {"alpha": 0.7, "xi": 0.1}}, None),
+]
+
+
+def _label(overrides, relax_ratio):
+    parts = [f"{k}={v:g}" for sec in overrides.values() for k, v in sec.items()]
+    if relax_ratio is not None:
+        parts.append(f"ratio={relax_ratio:g}")
+    return ", ".join(parts) or "defaults"
+
+
+def _scene_with(scene, overrides):
+    out = {k: (dict(v) if isinstance(v, dict) else v) for k, v in scene.items()}
+    for sec, kv in overrides.items():
+        out[sec].update(kv)
+    return out
+
+
+def sweep(source, kn=None, kt_kn=None, variants=VARIANTS, mean_radius=None, progress=None):
+    """Run every variant on one packing of the scene; yield one row (dict) per run.
+
+    Parameters
+    ----------
+    source : path or dict
+        The scene; its ``[contact]`` kn, kt_kn are used (else the given ones, else the relations'
+        first guess).
+    mean_radius : float, optional
+        Override the scene's mean radius (the particle-count axis).
+    """
+    from .run import first_parameters
+
+    scene = load_scene(source)
+    if mean_radius is not None:
+        scene["particles"]["mean_radius"] = float(mean_radius)
+    target = build_target(scene)
+    zone = prepare_zone(scene, target)
+    k0, r0 = first_parameters(scene)
+    kn, kt_kn = kn or k0, kt_kn or r0
+    exact = install(zone, kn, kt_kn, scene, strategy="static")
+    t_norm = frob(target.stress_at(zone.x_target).mean(axis=0))
+    for k, (method, strategy, overrides, ratio) in enumerate(variants):
+        sc = _scene_with(scene, overrides)
+        t0 = time.perf_counter()
+        res = install(zone, kn, kt_kn, sc, strategy=strategy, relax_ratio=ratio)
+        seconds = time.perf_counter() - t0
+        st = summary(zone, res, target)
+        dev = res.averaged - exact.averaged
+        ok = ~np.isnan(dev[:, 0])
+        yield {"bench": "tradeoff", "scene": scene["name"], "particles": int(len(zone.r)), "method": method,
+               "variant": _label(overrides, ratio), "seconds": seconds, "steps": int(res.steps),
+               "quasi_static": bool(res.quasi_static),
+               "relative_error": st["relative_error"]["norm"], "field_error_rms": st["field_error"]["rms"],
+               "cv_sxx": st["averaged"]["sxx"]["cv"], "cv_syy": st["averaged"]["syy"]["cv"],
+               "method_error": float(np.abs(np.nanmean(dev, axis=0)).max() / t_norm),
+               "method_field_error": float(np.sqrt(np.mean(np.sum(dev[ok] ** 2, axis=1))) / t_norm)}
+        if progress:
+            progress(k + 1, len(variants))
+
+
+def pareto(rows, x="seconds", y="method_field_error"):
+    """Indices of the rows no other row beats in both ``x`` and ``y`` (smaller is better), by ``x``."""
+    order = sorted(range(len(rows)), key=lambda i: (rows[i][x], rows[i][y]))
+    front, best = [], np.inf
+    for i in order:
+        if rows[i][y] < best:
+            front.append(i)
+            best = rows[i][y]
+    return front
+
+
+def write_csv(path, rows):
+    path = Path(path)
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    return path
+
+
+def plot(path, rows, y="method_field_error", floor=1e-5):
+    """Wall time (log x) against error (log y), a marker per method, the Pareto front drawn and labelled."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 6))
+    markers = {"static": "s", "A": "o", "B": "^"}
+    for scene in sorted({r["scene"] + f" ({r['particles']} discs)" for r in rows}):
+        sub = [r for r in rows if r["scene"] + f" ({r['particles']} discs)" == scene]
+        for m in markers:
+            pts = [r for r in sub if r["method"] == m]
+            if pts:
+                ax.scatter([p["seconds"] for p in pts], [max(p[y], floor) for p in pts], marker=markers[m],
+                           label=f"{m}, {scene}", alpha=0.8)
+        explicit = [r for r in sub if r["method"] != "static"]
+        for group, style in ((sub, "k--"), (explicit, "k:")):       # the front, and that of the explicit runs
+            front = [group[i] for i in pareto(group, y=y)] if group else []
+            ax.plot([p["seconds"] for p in front], [max(p[y], floor) for p in front], style, lw=0.8)
+            for p in front:
+                ax.annotate(f"{p['method']}: {p['variant']}", (p["seconds"], max(p[y], floor)), fontsize=7,
+                            xytext=(4, 4), textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time of the installation [s] (packing excluded)")
+    ax.set_ylabel("rms deviation of the averaged stress from the static equilibrium / ||target||")
+    ax.set_title(f"Speed against accuracy (static is the reference, drawn at {floor:g}; the explicit runs' "
+                 "floor ~4e-4 is their geometric non-linearity)", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,32 @@
+"""The speed-accuracy sweep: its front, and the methods converging to the same relaxed state."""
+import numpy as np
+
+from coupling import tradeoff
+
+
+def test_pareto_front_keeps_only_undominated_runs():
+    rows = [{"seconds": 1.0, "method_field_error": 1e-2}, {"seconds": 2.0, "method_field_error": 1e-3},
+            {"seconds": 3.0, "method_field_error": 5e-3}, {"seconds": 0.5, "method_field_error": 1e-1},
+            {"seconds": 2.0, "method_field_error": 2e-3}]
+    assert tradeoff.pareto(rows) == [3, 0, 1]
+
+
+def test_sweep_rows_on_a_small_square(tmp_path):
+    """static is the reference (zero method error); A relaxed ends within O(strain) of it, and a loose
+    relaxation tolerance costs accuracy where a tight one does not."""
+    scene = {"name": "s", "material": {"E": 16.5e9, "nu": 0.19, "density": 2600.0},
+             "virgin_stress": {"kind": "uniform", "sxx": -1.33e6, "syy": -6.0e6},
+             "domain": {"polygon": [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]},
+             "particles": {"mean_radius": 0.0406}}
+    variants = [("static", "static", {}, None), ("A", "A", {"damping": {"alpha": 0.7, "xi": 0.1}}, 1e-5),
+                ("A", "A", {"damping": {"alpha": 0.7, "xi": 0.1}}, 3e-2)]
+    rows = list(tradeoff.sweep(scene, kn=12.55e9, kt_kn=0.24, variants=variants))
+    assert rows[0]["method_error"] == 0.0 and rows[0]["steps"] == 0
+    tight, loose = rows[1], rows[2]
+    assert tight["method_error"] <= 1e-3 and tight["method_field_error"] <= 2e-3
+    assert loose["steps"] < tight["steps"] and loose["method_field_error"] > 3 * tight["method_field_error"]
+    path = tradeoff.write_csv(tmp_path / "t.csv", rows)
+    assert path.read_text().splitlines()[0].startswith("bench,scene,particles,method")
+    tradeoff.plot(tmp_path / "t.png", rows)
+    import matplotlib.image
+    assert np.asarray(matplotlib.image.imread(tmp_path / "t.png")).std() > 0.01
