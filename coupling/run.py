@@ -20,6 +20,9 @@ from .target import build_target
 SCHEMA = "insitu.report/1"
 #: most installation runs of the calibration
 MAX_ITERATIONS = 6
+#: the static tuning aims at this fraction of ``accuracy``, so that the explicit run that follows (its
+#: state differs from the static one by the geometric non-linearity, ~4e-4 on the paper's square) lands within
+TUNE_MARGIN = 0.5
 
 
 class RunFailed(RuntimeError):
@@ -84,17 +87,26 @@ def run_scene(source, out=None, progress=True):
     t_cal = time.perf_counter()
     track = [_central_particle(zone)]
     states = [{"x": zone.x_free, "r": zone.r, "boundary": zone.boundary, "stage": "initial (stress-free)"}]
+    # calibration tunes on the static equilibrium (one sparse solve a step), then the scene's strategy runs
+    method = "static" if s_in["calibrate"] else strategy
     for k in range(MAX_ITERATIONS if s_in["calibrate"] else 1):
         bar = Progress(f"install {k + 1}", enabled=progress)
-        result = _install(zone, kn, kt_kn, scene, track, bar.update)
+        result = _install(zone, kn, kt_kn, scene, track, bar.update, method)
         states += _states(zone, result, k + 1)
         stats = summary(zone, result, target)
         avg = [stats["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")]
         iterations.append({"kn": kn, "kt_kn": kt_kn, "sxx": avg[0], "syy": avg[1], "sxy": avg[2],
-                           "relative_error": stats["relative_error"]["norm"], "steps": result.steps})
-        bar.done(f"error {stats['relative_error']['norm']:.4f}")
-        if not s_in["calibrate"] or _within(stats, s_in["accuracy"]):
+                           "relative_error": stats["relative_error"]["norm"], "steps": result.steps,
+                           "method": method})
+        bar.done(f"{method}, error {stats['relative_error']['norm']:.4f}")
+        if not s_in["calibrate"]:
             break
+        tuning = method != strategy
+        if _within(stats, s_in["accuracy"] * (TUNE_MARGIN if tuning else 1.0)):
+            if not tuning:
+                break
+            method = strategy                   # tuned: the scene's own strategy with these parameters
+            continue
         t_mean = [stats["target"][c] for c in ("sxx", "syy", "sxy")]
         kn, kt_kn = next_parameters(kn, kt_kn, avg, t_mean, rel, history)
     t_done = time.perf_counter()
@@ -193,10 +205,10 @@ def _within(stats, accuracy):
                for c in ("sxx", "syy", "sxy") if abs(t[c]) >= 0.1 * norm)
 
 
-def _install(zone, kn, kt_kn, scene, track, update):
+def _install(zone, kn, kt_kn, scene, track, update, strategy=None):
     t0 = time.perf_counter()
     try:
-        res = install(zone, kn, kt_kn, scene, track=track, progress=update)
+        res = install(zone, kn, kt_kn, scene, track=track, progress=update, strategy=strategy)
     except dem.InstabilityError as e:
         raise RunFailed(str(e)) from None
     res.seconds = time.perf_counter() - t0

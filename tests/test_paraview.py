@@ -56,9 +56,10 @@ def compare(seen, data, kind):
 def test_particle_series(outputs):
     out, report, seen = outputs
     s = seen["particles.pvd"]
-    runs = len(report["calibration"]["iterations"])
-    assert s["timesteps"] == list(map(float, range(1 + 2 * runs)))     # initial, then loaded/relaxed per run
-    last = written(out / f"particles_{2 * runs:03d}.vtp")
+    # initial, then per run: loaded and relaxed (explicit) or the equilibrium (static tuning steps)
+    n = 1 + sum(1 if it["method"] == "static" else 2 for it in report["calibration"]["iterations"])
+    assert s["timesteps"] == list(map(float, range(n)))
+    last = written(out / f"particles_{n - 1:03d}.vtp")
     assert s["points"] == last.n_points == report["n_particles"]
     compare(s, last, "point")
     assert {"id", "radius", "velocity", "micro_stress", "averaged_stress", "boundary"} <= set(s["point_arrays"])
