@@ -110,8 +110,17 @@ def run_scene(source, out=None, progress=True):
         t_mean = [stats["target"][c] for c in ("sxx", "syy", "sxy")]
         kn, kt_kn = next_parameters(kn, kt_kn, avg, t_mean, rel, history)
     t_done = time.perf_counter()
-    converged = bool(result.quasi_static and stats["relative_error"]["norm"] <= s_in["accuracy"])
+    a = result.assembly
+    n_broken = int(np.count_nonzero(a.state == dem.BROKEN))
+    warnings = _warnings(zone, result, stats)
+    converged = bool(result.quasi_static and stats["relative_error"]["norm"] <= s_in["accuracy"]
+                     and n_broken == 0 and stats["field_error"]["n_interior"] > 0)
     reasons = []
+    if n_broken:
+        reasons.append(f"{n_broken} bonds broke during the installation (the [contact] strengths are too low "
+                       "for the virgin stress, or the loading too fast): the state is no longer elastic")
+    if stats["field_error"]["n_interior"] == 0:
+        reasons.append("no RVE lies inside the zone: the averaged stress cannot be judged (see warnings)")
     if not result.quasi_static:
         reasons.append(f"no quasi-static state within relax_time: unbalanced-force ratio {result.ratio:.2e}")
     if stats["relative_error"]["norm"] > s_in["accuracy"]:
@@ -128,6 +137,8 @@ def run_scene(source, out=None, progress=True):
         "reason": "; ".join(reasons) or None,
         "steps": int(result.steps), "dt": None if result.dt is None else float(result.dt),
         "quasi_static": {"reached": bool(result.quasi_static), "unbalanced_ratio": float(result.ratio)},
+        "bonds": {"n_bonds": int(a.n_bonds) + n_broken, "n_broken": n_broken},
+        "warnings": warnings,
         "inverse_displacement": {"kind": type(zone.dmap).__name__, "incompatibility": zone.dmap.incompatibility,
                                  "fixed_point": list(map(float, scene["domain"]["fixed_point"]))},
         "target_description": target.description,
@@ -155,6 +166,24 @@ def run_scene(source, out=None, progress=True):
         write_json(stage / "report.json", report)
     bar.done(f"{len(report['files'])} files")
     return report
+
+
+def _warnings(zone, result, stats):
+    """What the user should know about a run that is not an error."""
+    from dem.geometry import boundary_distance
+
+    out = []
+    deepest = float(boundary_distance(result.assembly.x, zone.loops).max())
+    r_max = float(zone.r.max())
+    if stats["field_error"]["n_interior"] == 0:
+        out.append(f"install.rve_factor: the RVE radius {result.r_rve:.4g} m exceeds the zone's depth: no particle "
+                   f"lies farther than {deepest:.4g} m from its boundary, so every RVE is cut by it and the "
+                   f"averaged stress is meaningless; the largest sound rve_factor is {deepest / r_max:.2f} "
+                   f"(or use smaller particles)")
+    elif stats["field_error"]["n_interior"] < 0.1 * len(zone.r):
+        out.append(f"install.rve_factor: only {stats['field_error']['n_interior']} particles have their RVE inside "
+                   f"the zone; rve_factor up to {deepest / r_max:.2f} is sound, smaller particles are better")
+    return out
 
 
 def choose_strategy(scene):
@@ -313,4 +342,6 @@ def print_summary(report, out, stream=sys.stdout):
     ]
     if report.get("files"):
         lines.append("files: " + _files_line(report["files"]))
+    for w in report.get("warnings") or []:
+        lines.append(f"warning: {w}")
     print("\n".join(lines), file=stream)
