@@ -23,7 +23,8 @@ def _int_list(text, name):
     return values
 
 
-BENCH_SIZES = {"dem": "4000,16000,64000,256000", "packing": "10000,100000,1000000", "tradeoff": "4000"}
+BENCH_SIZES = {"dem": "4000,16000,64000,256000", "packing": "10000,100000,1000000", "tradeoff": "4000",
+               "stability": "1000"}
 
 
 def _bench(args):
@@ -43,6 +44,8 @@ def _bench(args):
         numba.set_num_threads(args.threads)
     if args.name == "tradeoff":
         return _tradeoff(args, sizes)
+    if args.name == "stability":
+        return _stability(args, sizes[0])
     for n in sizes:
         if args.name == "dem":
             from dem.benchmark import bench_dem
@@ -85,6 +88,34 @@ def _tradeoff(args, sizes):
     tradeoff.write_csv(out / "tradeoff.csv", rows)
     tradeoff.plot(out / "tradeoff.png", rows)
     print(f"wrote {out / 'tradeoff.csv'}, {out / 'tradeoff.png'}", file=sys.stderr)
+    return 0
+
+
+def _stability(args, n):
+    """Strategy A around the stable time step for several dampings; CSV and PNG into --out."""
+    import math
+
+    from . import tradeoff
+    from .progress import Progress
+
+    out = Path(args.out or "out/stability")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"--out: cannot create {out} ({e.strerror or e})") from None
+    square = Path(__file__).resolve().parents[1] / "examples" / "paper_square.toml"
+    scene = tradeoff.load_scene(square)
+    scene["particles"]["mean_radius"] *= math.sqrt(4060.0 / n)
+    scene["install"]["relax_time"] = 3e-3
+    bar = Progress("stability")
+    rows = []
+    for row in tradeoff.stability(scene, 12.55e9, 0.2386, progress=lambda k, m: bar.update(k / m)):
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    bar.done()
+    tradeoff.write_csv(out / "stability.csv", rows)
+    tradeoff.plot_stability(out / "stability.png", rows)
+    print(f"wrote {out / 'stability.csv'}, {out / 'stability.png'}", file=sys.stderr)
     return 0
 
 
@@ -192,7 +223,7 @@ def build_parser():
                         "copy it to dem/data/micro_relations.json to ship it")
     m.set_defaults(func=_relations)
     b = sub.add_parser("bench", help="run a benchmark, print one JSON object a line")
-    b.add_argument("name", help="benchmark: dem | packing | tradeoff")
+    b.add_argument("name", help="benchmark: dem | packing | tradeoff | stability")
     b.add_argument("--sizes", default=None,
                    help="particle counts, comma-separated (dem: 4000,16000,64000,256000; "
                         "packing: 10000,100000,1000000)")

@@ -149,3 +149,78 @@ def plot(path, rows, y="method_field_error", floor=1e-5):
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+#: the stability chart's axes: time-step factors (of each damping's own stable limit) and damping cases
+STABILITY_FACTORS = (0.5, 0.8, 0.95, 1.05, 1.2, 1.5, 2.0)
+STABILITY_DAMPING = ((0.4, 0.8), (0.7, 0.1), (0.2, 0.0), (0.0, 0.0))
+
+
+def stability(source, kn, kt_kn, factors=STABILITY_FACTORS, damping=STABILITY_DAMPING, progress=None):
+    """Strategy A at time-step factors around the stable limit, for several dampings; one row per run.
+
+    ``stable`` False where the solver detected the instability (``dem.InstabilityError``), else the
+    deviation from the static equilibrium and whether it became quasi-static.
+    """
+    import dem
+
+    scene = load_scene(source)
+    target = build_target(scene)
+    zone = prepare_zone(scene, target)
+    exact = install(zone, kn, kt_kn, scene, strategy="static")
+    t_norm = frob(target.stress_at(zone.x_target).mean(axis=0))
+    total, k = len(factors) * len(damping), 0
+    for alpha, xi in damping:
+        for f in factors:
+            sc = _scene_with(scene, {"damping": {"alpha": alpha, "xi": xi},
+                                     "install": {"dt_safety": f, "allow_unstable": True}})
+            row = {"bench": "stability", "particles": int(len(zone.r)), "alpha": alpha, "xi": xi,
+                   "dt_safety": f, "stable": True, "quasi_static": False, "steps": 0, "method_field_error": None,
+                   "detail": ""}
+            t0 = time.perf_counter()
+            try:
+                res = install(zone, kn, kt_kn, sc, strategy="A")
+            except dem.InstabilityError as e:
+                row.update(stable=False, detail=str(e).split(";")[0][:120])
+            else:
+                dev = res.averaged - exact.averaged
+                ok = ~np.isnan(dev[:, 0])
+                row.update(quasi_static=bool(res.quasi_static), steps=int(res.steps),
+                           method_field_error=float(np.sqrt(np.mean(np.sum(dev[ok] ** 2, axis=1))) / t_norm))
+            row["seconds"] = time.perf_counter() - t0
+            k += 1
+            if progress:
+                progress(k, total)
+            yield row
+
+
+def plot_stability(path, rows):
+    """Time-step factor against damping: the error where stable, a cross where the run blew up."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import LogNorm
+
+    cases = list(dict.fromkeys((r["alpha"], r["xi"]) for r in rows))
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ok = [r for r in rows if r["stable"] and r["method_field_error"] is not None]
+    sc = ax.scatter([r["dt_safety"] for r in ok], [cases.index((r["alpha"], r["xi"])) for r in ok],
+                    c=[max(r["method_field_error"], 1e-6) for r in ok], norm=LogNorm(), s=160, cmap="viridis",
+                    edgecolors=["k" if r["quasi_static"] else "r" for r in ok])
+    bad = [r for r in rows if not r["stable"]]
+    ax.scatter([r["dt_safety"] for r in bad], [cases.index((r["alpha"], r["xi"])) for r in bad], marker="x",
+               s=120, c="r", label="instability detected (exit 4)")
+    ax.axvline(1.0, color="k", lw=0.8, ls="--")
+    ax.set_yticks(range(len(cases)), [f"alpha {a:g}, xi {x:g}" for a, x in cases])
+    ax.set_xscale("log")
+    ax.set_xticks([0.5, 0.8, 1.0, 1.5, 2.0], ["0.5", "0.8", "1", "1.5", "2"])
+    ax.set_xticks([], minor=True)
+    ax.set_ylim(-0.5, len(cases) - 0.5)
+    ax.set_xlabel("time step / stable limit of that damping (dt_safety)")
+    fig.colorbar(sc, ax=ax, label="rms deviation from the static equilibrium / ||target||")
+    ax.set_title("Where the explicit method fails (red edge: no quasi-static state in the time allowed)", fontsize=9)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

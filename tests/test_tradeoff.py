@@ -30,3 +30,18 @@ def test_sweep_rows_on_a_small_square(tmp_path):
     tradeoff.plot(tmp_path / "t.png", rows)
     import matplotlib.image
     assert np.asarray(matplotlib.image.imread(tmp_path / "t.png")).std() > 0.01
+
+
+def test_stability_rows_detect_steps_beyond_the_limit():
+    """Below the limit of its own damping a run is stable and relaxes; at 1.5 times it the instability
+    is detected (and reported as such), for light and heavy damping alike."""
+    scene = {"name": "s", "material": {"E": 16.5e9, "nu": 0.19, "density": 2600.0},
+             "virgin_stress": {"kind": "uniform", "sxx": -1.33e6, "syy": -6.0e6},
+             "domain": {"polygon": [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]},
+             "particles": {"mean_radius": 0.03}, "install": {"relax_time": 3e-3}}
+    rows = list(tradeoff.stability(scene, 12.55e9, 0.24, factors=(0.8, 1.5), damping=((0.7, 0.1), (0.4, 0.8))))
+    for r in rows:
+        if r["dt_safety"] == 0.8:
+            assert r["stable"] and r["quasi_static"] and r["method_field_error"] < 2e-3
+        else:
+            assert not r["stable"] and "instability" in r["detail"]
