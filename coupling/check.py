@@ -12,7 +12,7 @@ import numpy as np
 
 import dem
 from dem.geometry import domain_area
-from dem.packing import BYTES_PER_DISC, estimate_count, pack
+from dem.packing import BYTES_PER_DISC, estimate_count, pack, prepare_loops, zone_inradius
 
 from .install import RELAX_CAP
 from .scene import load_scene
@@ -24,6 +24,8 @@ SAMPLE_DISCS = 2000
 PACKING_RATE = 7000.0
 #: cost of one particle-step of the installation here [s] (tunnel 18 600 discs: 58 ns; arbitrary shape 8 500: 44 ns)
 SECONDS_PER_PARTICLE_STEP = 55e-9
+#: RVE radii of zone depth beyond which finer particles add nothing the installation's figures measure
+RVE_DEPTHS_ENOUGH = 25.0
 #: cost of one static installation per disc [s] (paper square, 4 060 discs: 0.18 s)
 SECONDS_PER_STATIC_DISC = 50e-6
 #: relaxation steps of a typical run in units of relax_time (quasi-static after 0.1-4 times relax_time measured)
@@ -81,6 +83,7 @@ def check_scene(source):
     if strategy == "static":
         per_run = per_run_max = n * SECONDS_PER_STATIC_DISC
     given = scene["contact"]["kn"] is not None and scene["contact"]["kt_kn"] is not None
+    warnings = _needs(scene, target, n)
     return {
         "name": scene["name"], "target": target.description, "zone_area": float(area), "particles": n,
         "contact": {"kn": kn, "kt_kn": kt_kn, "source": "scene" if given else "relations (first guess)"},
@@ -90,8 +93,28 @@ def check_scene(source):
         "seconds": {"packing": n / PACKING_RATE, "per_run": per_run,
                     "per_run_max": per_run_max,
                     "typical": n / PACKING_RATE + (2 if s_in["calibrate"] else 1) * per_run},
-        "calibrate": bool(s_in["calibrate"]), "strategy": strategy,
+        "calibrate": bool(s_in["calibrate"]), "strategy": strategy, "warnings": warnings,
     }
+
+
+def _needs(scene, target, n):
+    """Where the scene asks for more (or less) than its figures need."""
+    p, s_in = scene["particles"], scene["install"]
+    r_rve = s_in["rve_factor"] * 2.2 * p["mean_radius"]          # r_max ~ 2.2 mean radii (Table 1)
+    depth = zone_inradius(prepare_loops(target.loops))
+    out = []
+    if depth < r_rve:
+        out.append(f"install.rve_factor: the RVE (radius ~{r_rve:.3g} m) is wider than the zone is deep "
+                   f"({depth:.3g} m): no RVE would lie inside; use rve_factor <= {depth / (2.2 * p['mean_radius']):.2f} "
+                   "or smaller particles")
+    elif depth > RVE_DEPTHS_ENOUGH * r_rve:
+        coarser = p["mean_radius"] * depth / (RVE_DEPTHS_ENOUGH * r_rve)
+        out.append(f"particles.mean_radius: the zone is {depth / r_rve:.0f} RVE radii deep; a mean radius up to "
+                   f"{coarser:.3g} m ({(coarser / p['mean_radius'])**3:.0f}x cheaper: particles x steps) still "
+                   f"leaves it {RVE_DEPTHS_ENOUGH:.0f} deep, >90 % of the RVEs inside; finer discs improve the "
+                   "averaged figures little (paper square: CV of the averaged syy 0.020 at 4 000 discs, 0.016 at "
+                   "50 000) -- keep them if the later excavation needs the resolution")
+    return out
 
 
 def format_check(c):
@@ -109,4 +132,4 @@ def format_check(c):
         f"time       packing ~{s['packing']:.0f} s, each installation run ~{s['per_run']:.0f} s "
         f"(at most {s['per_run_max']:.0f} s); "
         f"~{s['typical']:.0f} s in all with {'a calibration of usually 1-2 runs' if c['calibrate'] else 'one run'}",
-    ])
+    ] + [f"warning: {w}" for w in c["warnings"]])

@@ -48,6 +48,7 @@ __all__ = [
     "separate_kernel",
     "separate_reference",
     "regular_triangles",
+    "zone_inradius",
 ]
 
 POROSITY_GUESS = 0.09        # sets the disc count from the domain area
@@ -190,7 +191,7 @@ def _check_parameters(loops, mean_radius, cv, max_discs):
         raise ValueError(f"cv: the coefficient of variation must lie in [0, {CV_MAX}], got {cv!r}")
     area = abs(polygon_area(loops[0])) - sum(abs(polygon_area(h)) for h in loops[1:])
     n = estimate_count(area, rm, c)
-    inradius = _inradius(loops)
+    inradius = zone_inradius(loops)
     if n < MIN_DISCS or inradius < 2.0 * rm:
         raise ValueError(f"mean_radius: {rm:g} m is larger than the domain can hold (room for about "
                          f"{n:.0f} discs, the widest inscribed circle has radius {inradius:.3g} m; "
@@ -202,7 +203,7 @@ def _check_parameters(loops, mean_radius, cv, max_discs):
     return n
 
 
-def _inradius(loops, samples=64):
+def zone_inradius(loops, samples=64):
     """Radius of the widest circle inside the domain, on a grid of samples [m] (a lower bound)."""
     a, b, _ = segments(loops)
     lo, hi = a.min(axis=0), a.max(axis=0)

@@ -184,3 +184,17 @@ def test_tunnel_example_from_the_command_line(tmp_path):
     assert fb["resultant"] <= 0.005 and fb["nodal_rms"] <= 0.05
     assert rep["handover"]["round_trip"]["max"] <= 0.01
     assert "hand-over" in p.stdout and "nodal rms" in p.stdout
+
+
+def test_check_warns_where_a_scene_asks_too_much_or_too_little():
+    """A thin strip cannot hold the RVE; a zone a hundred RVE radii deep is finer than its figures need."""
+    from coupling.check import check_scene
+    from coupling.scene import load_scene
+    base = load_scene(EXAMPLES / "paper_square.toml")
+    thin = {**base, "domain": dict(base["domain"], polygon=[[-2.5, -0.1], [2.5, -0.1], [2.5, 0.1], [-2.5, 0.1]])}
+    w = " ".join(check_scene(thin)["warnings"])
+    assert "install.rve_factor" in w and "no RVE would lie inside" in w
+    fine = {**base, "particles": dict(base["particles"], mean_radius=0.004)}
+    c = check_scene(fine)
+    assert any(x.startswith("particles.mean_radius") and "cheaper" in x for x in c["warnings"])
+    assert check_scene(base)["warnings"] == []
