@@ -15,8 +15,11 @@ def _means(rep):
 
 
 def _calibrated_within(rep, accuracy=0.005):
-    """Converged in at most 4 runs, sxx and syy each within ``accuracy`` of its own target."""
-    assert rep["converged"] and len(rep["calibration"]["iterations"]) <= 4
+    """Converged in at most 4 runs (of which at most 2 static tuning steps and then one run of the scene's
+    strategy), sxx and syy each within ``accuracy`` of its own target."""
+    its = rep["calibration"]["iterations"]
+    assert rep["converged"] and len(its) <= 4
+    assert sum(i["method"] == "static" for i in its) <= 2 and its[-1]["method"] == rep["strategy"]
     t, m = rep["target"], _means(rep)
     for c in ("sxx", "syy"):
         assert abs(m[c] - t[c]) <= accuracy * abs(t[c]), c

@@ -185,3 +185,20 @@ def test_agrees_with_the_explicit_solver_run_to_rest():
     row = {(i, j): k for k, (i, j) in enumerate(zip(pi.tolist(), pj.tolist()))}
     same = [row[(i, j)] for i, j in zip(bi.tolist(), bj.tolist())]
     assert np.linalg.norm(f[same] - f_static) <= 1e-4 * np.linalg.norm(f_static)
+
+
+def test_a_floating_cluster_is_held_and_carries_its_own_weight(block):
+    """Three bonded discs with no path to the supports: under gravity they cannot be in equilibrium, so
+    the solver holds them (reported in ``held``) instead of failing on a singular matrix; the block's
+    own state is what it is without them."""
+    x, r = block
+    R = 0.02
+    tri = np.array([[0.3, 1.2], [0.3 + 2 * R, 1.2], [0.3 + R, 1.2 + np.sqrt(3) * R]])
+    a = bonded(np.vstack([x, tri]), np.append(r, [R, R, R]), gravity=(0.0, -9.81))
+    base = a.x[:, 1] < a.r.max()
+    sol = static.solve_static(a, LAW, fixed=base, gravity=True)
+    cluster = np.arange(a.n - 3, a.n)
+    assert sol.held[cluster].all() and np.isfinite(sol.u).all()
+    np.testing.assert_allclose(sol.reaction[cluster].sum(axis=0), -a.mass[cluster].sum() * a.gravity, rtol=1e-9)
+    alone = static.solve_static(bonded(x, r, gravity=(0.0, -9.81)), LAW, fixed=base[:-3], gravity=True)
+    assert np.abs(sol.u[:-3] - alone.u).max() <= 1e-9 * np.abs(alone.u).max()
