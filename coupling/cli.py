@@ -57,6 +57,27 @@ def _bench(args):
     return 0
 
 
+PAPER_SQUARE = Path(__file__).resolve().parents[1] / "examples" / "paper_square.toml"
+
+
+def _out_dir(path):
+    """The folder ``path``, created; InputError naming --out if it cannot be."""
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"--out: cannot create {out} ({e.strerror or e})") from None
+    return out
+
+
+def _emit(rows, into, bar):
+    """Print each row as a JSON line as it comes, keep it in ``into``, then close the progress bar."""
+    for row in rows:
+        into.append(row)
+        print(json.dumps(row), flush=True)
+    bar.done()
+
+
 def _tradeoff(args, sizes):
     """Sweep the methods on the paper's square, one packing per size; CSV and PNG into --out."""
     import math
@@ -64,13 +85,8 @@ def _tradeoff(args, sizes):
     from . import tradeoff
     from .progress import Progress
 
-    out = Path(args.out or "out/tradeoff")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"--out: cannot create {out} ({e.strerror or e})") from None
-    square = Path(__file__).resolve().parents[1] / "examples" / "paper_square.toml"
-    scene = args.scene or square
+    out = _out_dir(args.out or "out/tradeoff")
+    scene = args.scene or PAPER_SQUARE
     base = tradeoff.load_scene(scene)
     rows = []
     for n in sizes:
@@ -79,12 +95,9 @@ def _tradeoff(args, sizes):
         variants = tradeoff.VARIANTS if n <= 20000 else [v for v in tradeoff.VARIANTS
                                                          if v[0] == "static" or v[2:] == ({}, None)]
         bar = Progress(f"tradeoff {n}")
-        for row in tradeoff.sweep(scene, kn=12.55e9 if args.scene is None else None,
-                                  kt_kn=0.2386 if args.scene is None else None, variants=variants,
-                                  mean_radius=r, progress=lambda k, m: bar.update(k / m)):
-            rows.append(row)
-            print(json.dumps(row), flush=True)
-        bar.done()
+        _emit(tradeoff.sweep(scene, kn=12.55e9 if args.scene is None else None,
+                             kt_kn=0.2386 if args.scene is None else None, variants=variants,
+                             mean_radius=r, progress=lambda k, m: bar.update(k / m)), rows, bar)
     tradeoff.write_csv(out / "tradeoff.csv", rows)
     tradeoff.plot(out / "tradeoff.png", rows)
     print(f"wrote {out / 'tradeoff.csv'}, {out / 'tradeoff.png'}", file=sys.stderr)
@@ -98,21 +111,13 @@ def _stability(args, n):
     from . import tradeoff
     from .progress import Progress
 
-    out = Path(args.out or "out/stability")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"--out: cannot create {out} ({e.strerror or e})") from None
-    square = Path(__file__).resolve().parents[1] / "examples" / "paper_square.toml"
-    scene = tradeoff.load_scene(square)
+    out = _out_dir(args.out or "out/stability")
+    scene = tradeoff.load_scene(PAPER_SQUARE)
     scene["particles"]["mean_radius"] *= math.sqrt(4060.0 / n)
     scene["install"]["relax_time"] = 3e-3
     bar = Progress("stability")
     rows = []
-    for row in tradeoff.stability(scene, 12.55e9, 0.2386, progress=lambda k, m: bar.update(k / m)):
-        rows.append(row)
-        print(json.dumps(row), flush=True)
-    bar.done()
+    _emit(tradeoff.stability(scene, 12.55e9, 0.2386, progress=lambda k, m: bar.update(k / m)), rows, bar)
     tradeoff.write_csv(out / "stability.csv", rows)
     tradeoff.plot_stability(out / "stability.png", rows)
     print(f"wrote {out / 'stability.csv'}, {out / 'stability.png'}", file=sys.stderr)
@@ -181,11 +186,7 @@ def _relations(args):
     from dem import calibrate
     from .progress import Progress
 
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"--out: cannot create {out} ({e.strerror or e})") from None
+    out = _out_dir(args.out)
     if args.regenerate:
         bar = Progress("relations")
         table = calibrate.regenerate(out / "micro_relations.json", progress=lambda k, n: bar.update(k / n))
