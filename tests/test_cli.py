@@ -198,3 +198,48 @@ def test_check_warns_where_a_scene_asks_too_much_or_too_little():
     c = check_scene(fine)
     assert any(x.startswith("particles.mean_radius") and "cheaper" in x for x in c["warnings"])
     assert check_scene(base)["warnings"] == []
+
+
+def test_every_example_is_valid_from_the_command_line():
+    for name in ("paper_square", "paper_arbitrary", "tunnel"):
+        p = insitu("check", str(EXAMPLES / f"{name}.toml"))
+        assert p.returncode == 0, (name, p.stderr)
+        assert f"{name}: scene valid" in p.stdout and "particles" in p.stdout
+
+
+def test_a_rerun_replaces_the_old_results_and_ctrl_c_stops_cleanly(tmp_path, monkeypatch, capsys):
+    from coupling import cli
+    from coupling import run as run_mod
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL_RUN.format(nu=0.19))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "stale_from_before.txt").write_text("old")
+    assert cli.main(["run", str(scene), "--out", str(out)]) == 0
+    assert not (out / "stale_from_before.txt").exists() and (out / "report.json").is_file()
+
+    def interrupted(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(run_mod, "prepare_zone", interrupted)
+    capsys.readouterr()
+    assert cli.main(["run", str(scene), "--out", str(out)]) == 130
+    err = capsys.readouterr().err
+    assert "interrupted" in err and "Traceback" not in err
+    assert (out / "report.json").is_file()
+
+
+def test_sigint_during_a_run_stops_it_with_a_message_and_leaves_nothing(tmp_path):
+    """A real Ctrl-C while the packing or the installation runs: exit 130, one line, no half folder."""
+    import signal
+    import time
+    scene = tmp_path / "small.toml"
+    scene.write_text(SMALL_RUN.format(nu=0.19).replace("mean_radius = 0.0406", "mean_radius = 0.01"))
+    out = tmp_path / "out"
+    p = subprocess.Popen([sys.executable, "-m", "coupling", "run", str(scene), "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(6.0)                           # imports, the far field, then the packing of ~36 000 discs
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    assert "insitu: interrupted" in err and "Traceback" not in err
+    assert not out.exists() and [q.name for q in tmp_path.iterdir() if q.name.startswith(".")] == []
