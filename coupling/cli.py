@@ -239,12 +239,26 @@ def build_parser():
 
 
 
+class Terminated(BaseException):
+    """SIGTERM arrived: unwind like Ctrl-C (staging folders removed), then exit 143."""
+
+
+def _on_sigterm(signum, frame):
+    raise Terminated()
+
+
 def main(argv=None):
+    import signal
+
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as e:      # argparse already printed its message; usage errors are exit 2
         return int(e.code) if e.code is not None else 2
+    try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:               # not the main thread (an embedding application): leave SIGTERM alone
+        previous = None
     try:
         return args.func(args)
     except InputError as e:
@@ -253,6 +267,12 @@ def main(argv=None):
     except KeyboardInterrupt:
         print("insitu: interrupted", file=sys.stderr)
         return 130
+    except Terminated:
+        print("insitu: terminated (SIGTERM)", file=sys.stderr)
+        return 143
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

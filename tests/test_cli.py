@@ -228,8 +228,9 @@ def test_a_rerun_replaces_the_old_results_and_ctrl_c_stops_cleanly(tmp_path, mon
     assert (out / "report.json").is_file()
 
 
-def test_sigint_during_a_run_stops_it_with_a_message_and_leaves_nothing(tmp_path):
-    """A real Ctrl-C while the packing or the installation runs: exit 130, one line, no half folder."""
+@pytest.mark.parametrize("sig, code, word", [("SIGINT", 130, "interrupted"), ("SIGTERM", 143, "terminated")])
+def test_a_signal_during_a_run_stops_it_with_a_message_and_leaves_nothing(tmp_path, sig, code, word):
+    """A real Ctrl-C (or kill) while the packing or the installation runs: one line, no half folder."""
     import signal
     import time
     scene = tmp_path / "small.toml"
@@ -238,8 +239,8 @@ def test_sigint_during_a_run_stops_it_with_a_message_and_leaves_nothing(tmp_path
     p = subprocess.Popen([sys.executable, "-m", "coupling", "run", str(scene), "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     time.sleep(6.0)                           # imports, the far field, then the packing of ~36 000 discs
-    p.send_signal(signal.SIGINT)
+    p.send_signal(getattr(signal, sig))
     _, err = p.communicate(timeout=60)
-    assert p.returncode == 130, err
-    assert "insitu: interrupted" in err and "Traceback" not in err
+    assert p.returncode == code, err
+    assert f"insitu: {word}" in err and "Traceback" not in err
     assert not out.exists() and [q.name for q in tmp_path.iterdir() if q.name.startswith(".")] == []
