@@ -58,7 +58,8 @@ def tunnel_mesh(path, *, width=60.0, height=60.0, depth=30.0, shape="circle", ra
     ring : float
         Thickness of the default DEM zone about the tunnel outline [m] (an
         annulus for a circle; for a horseshoe the outline offset outward by
-        ``ring``, with sharp bottom corners). Also the distance from the DEM
+        ``ring``: every point of the zone's outline is ``ring`` from the
+        tunnel, so the bottom corners are quarter circles of that radius). Also the distance from the DEM
         zone's curves within which the mesh size stays ``h_fine``.
     dem_polygon : sequence of [x, y], optional
         DEM zone outline [m] (either orientation, simple polygon) replacing the
@@ -364,34 +365,45 @@ def _restore(previous_model, saved, added):
         gmsh.option.setNumber(name, value)
 
 
-def _outline_surface(vertices, arc, centre):
+def _outline_surface(vertices, centres):
     """An OCC plane surface bounded by a closed outline.
 
     Parameters
     ----------
     vertices : (n, 2) float
         Outline corners [m], in order.
-    arc : sequence of bool
-        ``arc[i]``: the edge from vertex i to i+1 is a circular arc about ``centre``
-        (shorter than a half circle), else a straight line.
-    centre : (2,) float
-        Arc centre [m].
+    centres : sequence of (2,) float or None
+        ``centres[i]``: the edge from vertex i to i+1 is a circular arc about it
+        (shorter than a half circle), or, for None, a straight line.
     """
     occ = gmsh.model.occ
     pts = [occ.addPoint(x, y, 0.0) for x, y in vertices]
-    c = occ.addPoint(centre[0], centre[1], 0.0) if any(arc) else None
     n = len(pts)
-    curves = [occ.addCircleArc(pts[i], c, pts[(i + 1) % n]) if arc[i] else occ.addLine(pts[i], pts[(i + 1) % n])
-              for i in range(n)]
-    if c is not None:
-        occ.remove([(0, c)])
+    curves, helpers = [], []
+    for i in range(n):
+        if centres[i] is None:
+            curves.append(occ.addLine(pts[i], pts[(i + 1) % n]))
+        else:
+            c = occ.addPoint(centres[i][0], centres[i][1], 0.0)
+            curves.append(occ.addCircleArc(pts[i], c, pts[(i + 1) % n]))
+            helpers.append((0, c))
+    if helpers:
+        occ.remove(helpers)
     return occ.addPlaneSurface([occ.addCurveLoop(curves)])
 
 
-def _horseshoe(r, wall, drop, yc):
-    """Vertices and arc flags of a horseshoe: roof radius r, walls down to yc - wall - drop."""
-    v = [(r, yc), (0.0, yc + r), (-r, yc), (-r, yc - wall - drop), (r, yc - wall - drop)]
-    return v, (True, True, False, False, False)
+def _horseshoe(r, wall, yc, offset=0.0):
+    """Vertices and arc centres of a horseshoe (roof radius r about (0, yc), walls down to yc - wall),
+    or of its outward offset by ``offset``: the same shape grown by that distance everywhere, so the
+    invert's corners become quarter circles of radius ``offset``."""
+    t = float(offset)
+    axis = (0.0, yc)
+    if t == 0.0:
+        v = [(r, yc), (0.0, yc + r), (-r, yc), (-r, yc - wall), (r, yc - wall)]
+        return v, (axis, axis, None, None, None)
+    v = [(r + t, yc), (0.0, yc + r + t), (-r - t, yc), (-r - t, yc - wall), (-r, yc - wall - t),
+         (r, yc - wall - t), (r + t, yc - wall)]
+    return v, (axis, axis, None, (-r, yc - wall), None, (r, yc - wall), None)
 
 
 def _tunnel_and_zone(p):
@@ -401,11 +413,10 @@ def _tunnel_and_zone(p):
         tunnel = occ.addDisk(0.0, yc, 0.0, r, r)
         zone = occ.addDisk(0.0, yc, 0.0, r + t, r + t) if p["polygon"] is None else None
     else:
-        tunnel = _outline_surface(*_horseshoe(r, p["wall_height"], 0.0, yc), (0.0, yc))
-        zone = (_outline_surface(*_horseshoe(r + t, p["wall_height"], t, yc), (0.0, yc))
-                if p["polygon"] is None else None)
+        tunnel = _outline_surface(*_horseshoe(r, p["wall_height"], yc))
+        zone = _outline_surface(*_horseshoe(r, p["wall_height"], yc, t)) if p["polygon"] is None else None
     if zone is None:
-        zone = _outline_surface(p["polygon"], [False] * len(p["polygon"]), (0.0, 0.0))
+        zone = _outline_surface(p["polygon"], [None] * len(p["polygon"]))
     return tunnel, zone
 
 

@@ -90,8 +90,9 @@ def test_horseshoe_areas(horseshoe):
     total = sum(area(horseshoe, k) for k in ("rock", "dem", "tunnel"))
     assert total == pytest.approx(W * H, rel=1e-9)
     assert area(horseshoe, "tunnel") == pytest.approx(math.pi * R**2 / 2 + 2 * R * wh, rel=5e-3)
-    outer = math.pi * (R + T) ** 2 / 2 + 2 * (R + T) * (wh + T)   # offset arch, walls, invert
-    assert area(horseshoe, "dem") == pytest.approx(outer - (math.pi * R**2 / 2 + 2 * R * wh), rel=5e-3)
+    # the zone is the tunnel's outward offset by T: Steiner's formula for a convex shape, P T + pi T^2
+    perimeter = math.pi * R + 2 * wh + 2 * R
+    assert area(horseshoe, "dem") == pytest.approx(perimeter * T + math.pi * T**2, rel=5e-3)
 
 
 # ------------------------------------------------------------------ boundaries
@@ -128,16 +129,25 @@ def on_horseshoe(xy, r, wall, drop, yc, tol=1e-6):
     return arch | walls | invert
 
 
+def horseshoe_distance(xy, r, wall, yc):
+    """Distance of each point outside the horseshoe (roof radius r about (0, yc), walls to yc - wall) to it."""
+    x, y = np.abs(xy[:, 0]), xy[:, 1] - yc
+    roof = np.where(y >= 0, np.maximum(np.hypot(x, y) - r, 0.0), np.inf)
+    box = np.hypot(np.maximum(x - r, 0.0), np.maximum(np.maximum(y, -wall - y), 0.0))
+    return np.minimum(roof, box)
+
+
 def test_horseshoe_curves_lie_on_their_outlines(horseshoe):
     yc, wh = HS["surface_y"] - HS["depth"], HS["wall_height"]
     tb, itf = nodes(horseshoe, "tunnel_boundary"), nodes(horseshoe, "interface")
     assert on_horseshoe(tb, R, wh, 0.0, yc).all()
-    assert on_horseshoe(itf, R + T, wh, T, yc).all()
+    # the zone's outline is the true offset: every node exactly `ring` from the tunnel (rounded invert corners)
+    assert np.allclose(horseshoe_distance(itf, R, wh, yc), T, rtol=1e-6)
     assert not on_horseshoe(itf, R, wh, 0.0, yc).any()
     # the outline's corners are mesh nodes
     for corner in ([R, yc - wh], [-R, yc - wh], [0, yc + R]):
         assert np.min(np.linalg.norm(tb - corner, axis=1)) < 1e-9
-    for corner in ([R + T, yc - wh - T], [-R - T, yc - wh - T], [0, yc + R + T]):
+    for corner in ([R + T, yc - wh], [-R, yc - wh - T], [R, yc - wh - T], [0, yc + R + T]):
         assert np.min(np.linalg.norm(itf - corner, axis=1)) < 1e-9
 
 
