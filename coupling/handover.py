@@ -190,21 +190,22 @@ def build(farfield, x, r, ids, reaction):
     ids = np.asarray(ids, np.int64)
     x, r, reaction = np.asarray(x, float), np.asarray(r, float), np.asarray(reaction, float)
     edges = farfield.interface_edges()
-    e_all, _, _ = project_on_edges(x[ids], edges["a"], edges["b"])
+    e_all, s_all, _ = project_on_edges(x[ids], edges["a"], edges["b"])   # nearest of all the zone's edges
     iface = edges["kind"] == "interface"
     take = iface[e_all]
-    ids, reaction = ids[take], reaction[take]
+    ids, reaction, s = ids[take], reaction[take], s_all[take]
     node_ids, f_fe = farfield.nodal_forces(kinds=("interface",))
-    row = {int(i): k for k, i in enumerate(node_ids)}
     sel = np.flatnonzero(iface)
-    edge_rows = np.vectorize(row.__getitem__, otypes=[np.int64])(edges["nodes"][sel]).reshape(len(sel), -1)
+    e = (np.cumsum(iface) - 1)[e_all[take]]                  # the same edge, numbered among the interface edges
+    lookup = np.full(int(edges["nodes"].max()) + 1, -1, np.int64)
+    lookup[node_ids] = np.arange(len(node_ids))
+    edge_rows = lookup[edges["nodes"][sel]]
     names = list(dict.fromkeys(edges["neighbour"][sel].tolist()))
     edge_iface = np.array([names.index(n) for n in edges["neighbour"][sel]], np.int64)
     node_iface = np.full(len(node_ids), -1, np.int64)
     for c in range(edge_rows.shape[1]):
         unset = node_iface[edge_rows[:, c]] < 0
         node_iface[edge_rows[unset, c]] = edge_iface[unset]
-    e, s, _ = project_on_edges(x[ids], edges["a"][sel], edges["b"][sel])
     h = Handover(farfield.order, names, node_ids, farfield.node_coordinates(node_ids), node_iface, f_fe,
                  np.zeros_like(f_fe), ids, x[ids].copy(), r[ids].copy(), reaction.copy(), edge_rows,
                  edge_iface[e], e, edge_rows[e], s, trace_shapes(s, farfield.order))

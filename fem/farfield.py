@@ -316,7 +316,6 @@ class FarField:
             flat = e["nodes"][keep].ravel()
             _, first = np.unique(flat, return_index=True)
             ids = flat[np.sort(first)]
-        index = {int(i): k for k, i in enumerate(ids)}
         forces = np.zeros((len(ids), 2))
         if not np.any(keep):
             return ids, forces
@@ -325,22 +324,15 @@ class FarField:
         s_q, w_q = np.polynomial.legendre.leggauss(3)
         s_q, w_q = 0.5 * (s_q + 1.0), 0.5 * w_q
         shape = trace_shapes(s_q, self.order).T                                 # (order + 1, 3)
-        a, b, elem, nodes = e["a"][keep], e["b"][keep], e["element"][keep], e["nodes"][keep]
+        a, b = e["a"][keep], e["b"][keep]
         d = b - a
         normal = np.column_stack([d[:, 1], -d[:, 0]])         # |d| n: outward (the zone is on the left)
         pts = (a[:, None, :] + s_q[None, :, None] * d[:, None, :]).reshape(-1, 2)   # (e * 3, 2)
-        if stress is not None:
-            sig = np.asarray(stress(pts), float)
-        elif self.solution is None:
-            sig = self._formula(pts)
-        else:
-            bary = self.locator.barycentric(pts, np.repeat(elem, 3))
-            sig = np.einsum("mk,mkc->mc", bary, self.solution.corner_stress[np.repeat(elem, 3)])
-        sig = sig.reshape(len(a), 3, 3)
+        sig = np.asarray(stress(pts), float).reshape(len(a), 3, 3)
         tx = sig[..., 0] * normal[:, None, 0] + sig[..., 2] * normal[:, None, 1]
         ty = sig[..., 2] * normal[:, None, 0] + sig[..., 1] * normal[:, None, 1]
         t = np.stack([tx, ty], axis=-1) * w_q[None, :, None]                    # (e, 3, 2), |d| included
-        rows = np.vectorize(index.__getitem__, otypes=[np.int64])(nodes)         # (e, order + 1)
+        rows = _rows(ids, e["nodes"][keep])                                     # (e, order + 1)
         for k in range(rows.shape[1]):
             np.add.at(forces, rows[:, k], np.einsum("q,eqc->ec", shape[k], t))
         return ids, forces
@@ -363,16 +355,12 @@ class FarField:
         """Fraction of each node's boundary length (trace-weighted) that lies on the chosen edges."""
         length = np.linalg.norm(edges["b"] - edges["a"], axis=1)
         w = np.array([1.0 / 6, 2.0 / 3, 1.0 / 6]) if self.order == 2 else np.array([0.5, 0.5])   # ∫ N ds / length
-        index = {int(i): k for k, i in enumerate(ids)}
+        part = length[:, None] * w[None, :]                                     # (e, order + 1)
+        rows = _rows(ids, edges["nodes"])
+        there = rows >= 0
         on, total = np.zeros(len(ids)), np.zeros(len(ids))
-        for row, (nodes, ln, k) in enumerate(zip(edges["nodes"], length, keep)):
-            for c, nd in enumerate(nodes):
-                j = index.get(int(nd))
-                if j is None:
-                    continue
-                total[j] += w[c] * ln
-                if k:
-                    on[j] += w[c] * ln
+        np.add.at(total, rows[there], part[there])
+        np.add.at(on, rows[there & keep[:, None]], part[there & keep[:, None]])
         return np.where(total > 0, on / np.maximum(total, 1e-300), 0.0)
 
     def node_dofs(self, ids, basis=None):
@@ -494,6 +482,14 @@ def _save_vtk(dataset, path, units, unstructured=False):
     tmp = path.with_name(path.stem + ".part" + path.suffix)
     dataset.save(str(tmp), binary=True)
     os.replace(tmp, path)
+
+
+def _rows(ids, nodes):
+    """Rows of ``ids`` holding each FE node id in ``nodes`` (any shape), -1 for a node not in ``ids``."""
+    ids, nodes = np.asarray(ids, np.int64), np.asarray(nodes, np.int64)
+    lookup = np.full(max(int(ids.max(initial=-1)), int(nodes.max(initial=-1))) + 1, -1, np.int64)
+    lookup[ids] = np.arange(len(ids))
+    return lookup[nodes]
 
 
 def trace_shapes(s, order):
