@@ -12,49 +12,18 @@ from pathlib import Path
 
 import numpy as np
 
-TENSOR = ("XX", "XY", "XZ", "YX", "YY", "YZ", "ZX", "ZY", "ZZ")
-VECTOR = ("X", "Y", "Z")
-
-
-def tensor9(s):
-    """(n, 9) row-major 3x3 tensors of plane stresses ``(sxx, syy, sxy)`` [Pa] (szz = 0)."""
-    s = np.asarray(s, float).reshape(-1, 3)
-    out = np.zeros((len(s), 9))
-    out[:, 0], out[:, 4], out[:, 1], out[:, 3] = s[:, 0], s[:, 1], s[:, 2], s[:, 2]
-    return out
-
-
-def vector3(v):
-    """(n, 3) vectors from (n, 2) ones (z = 0)."""
-    v = np.asarray(v, float).reshape(-1, 2)
-    return np.column_stack([v, np.zeros(len(v))])
-
-
-def _name_components(data, name, names):
-    arr = data.GetArray(name)
-    for k, c in enumerate(names):
-        arr.SetComponentName(k, c)
+from fem.vtkfile import put, save, tensor9, vector3
 
 
 def _attach(data, arrays):
-    """Add ``{name: (values, unit)}`` to a pyvista data-attribute block, naming tensor/vector components."""
+    """Add ``{name: (values, unit)}`` to a pyvista data block (components named by :func:`fem.vtkfile.put`)."""
     for name, (values, _) in arrays.items():
-        values = np.asarray(values)
-        data[name] = values
-        if values.ndim == 2 and values.shape[1] == 9:
-            _name_components(data.VTKObject if hasattr(data, "VTKObject") else data, name, TENSOR)
-        elif values.ndim == 2 and values.shape[1] == 3:
-            _name_components(data.VTKObject if hasattr(data, "VTKObject") else data, name, VECTOR)
+        put(data, name, values)
 
 
-def _save(dataset, path, units):
-    """Write ``dataset`` to ``path`` via a temporary file, with the ``units`` field data."""
-    dataset.field_data["units"] = np.array([f"{k}: {u}" for k, u in units.items()])
-    path = Path(path)
-    tmp = path.with_name(path.stem + ".part" + path.suffix)
-    dataset.save(str(tmp), binary=True)
-    os.replace(tmp, path)
-    return path
+def _save(dataset, path, arrays):
+    """Write with the units of ``{name: (values, unit)}`` (:func:`fem.vtkfile.save`)."""
+    return save(dataset, path, {k: u for k, (_, u) in arrays.items()})
 
 
 def particles(path, x, r, *, velocity=None, micro=None, averaged=None, boundary=None, stage=""):
@@ -71,7 +40,7 @@ def particles(path, x, r, *, velocity=None, micro=None, averaged=None, boundary=
               "boundary": (np.zeros(n, np.int8) if boundary is None else np.asarray(boundary, np.int8), "-")}
     _attach(poly.point_data, arrays)
     poly.field_data["stage"] = np.array([stage])
-    return _save(poly, path, {k: u for k, (_, u) in arrays.items()})
+    return _save(poly, path, arrays)
 
 
 def particle_series(folder, states, name="particles"):
@@ -118,7 +87,7 @@ def bonds(path, x, pi, pj, force, state):
               "tangential_force": (np.einsum("ij,ij->i", f, t), "N/m"),
               "broken": ((np.asarray(state) == BROKEN).astype(np.int8), "-")}
     _attach(poly.cell_data, arrays)
-    return _save(poly, path, {k: u for k, (_, u) in arrays.items()})
+    return _save(poly, path, arrays)
 
 
 def interface(path, h):
@@ -142,4 +111,4 @@ def interface(path, h):
               "particles_gathered": (h.gathered(), "-")}
     _attach(poly.point_data, arrays)
     poly.field_data["interfaces"] = np.array(h.interfaces)
-    return _save(poly, path, {k: u for k, (_, u) in arrays.items()})
+    return _save(poly, path, arrays)

@@ -15,6 +15,7 @@ from skfem import Basis, ElementTriP1
 from .elasticity import boundary_flux, check_material, skfem_mesh, solve_elastic, vector_at
 from .locate import Locator
 from .mesh import MeshError, read_msh
+from .vtkfile import put, save, tensor9
 from .zone import loop_dof_nodes, zone_loops
 
 #: gravitational acceleration [m/s^2]
@@ -449,39 +450,18 @@ class FarField:
             disp[:, :2] = self.solution.displacement_at_nodes()
             centre = self.solution.corner_stress.mean(axis=1)
         grid = pv.UnstructuredGrid({pv.CellType.TRIANGLE: self.mesh.t.astype(np.int64)}, pts)
-        _put(grid.point_data, "displacement", disp)
-        _put(grid.point_data, "stress", _tensor9(self.nodal_stress()))
+        put(grid.point_data, "displacement", disp)
+        put(grid.point_data, "stress", tensor9(self.nodal_stress()))
         grid.cell_data["group"] = self.mesh.group_of_element().astype(np.int32)
-        _put(grid.cell_data, "stress", _tensor9(centre))
+        put(grid.cell_data, "stress", tensor9(centre))
         grid.field_data["groups"] = np.array(list(self.mesh.surfaces))
-        _save_vtk(grid, path, {"displacement": "m", "stress": "Pa", "group": "-"})
+        save(grid, path, {"displacement": "m", "stress": "Pa", "group": "-"})
         xy, w, st = self.gauss_points()
-        cloud = pv.PolyData(np.column_stack([xy, np.zeros(len(w))]))
-        _put(cloud.point_data, "stress", _tensor9(st))
+        cloud = pv.PolyData(np.column_stack([xy, np.zeros(len(w))])).cast_to_unstructured_grid()
+        put(cloud.point_data, "stress", tensor9(st))
         cloud.point_data["weight"] = w
-        _save_vtk(cloud, path.with_name(path.stem + "_gauss.vtu"), {"stress": "Pa", "weight": "m^2"},
-                  unstructured=True)
+        save(cloud, path.with_name(path.stem + "_gauss.vtu"), {"stress": "Pa", "weight": "m^2"})
         return path
-
-
-def _put(data, name, values):
-    """A point/cell array, its components named XX..ZZ (9) or X Y Z (3)."""
-    data[name] = values
-    names = {9: ("XX", "XY", "XZ", "YX", "YY", "YZ", "ZX", "ZY", "ZZ"), 3: ("X", "Y", "Z")}.get(values.shape[1], ())
-    arr = data.VTKObject.GetArray(name)
-    for k, c in enumerate(names):
-        arr.SetComponentName(k, c)
-
-
-def _save_vtk(dataset, path, units, unstructured=False):
-    import os
-
-    if unstructured:
-        dataset = dataset.cast_to_unstructured_grid()
-    dataset.field_data["units"] = np.array([f"{k}: {u}" for k, u in units.items()])
-    tmp = path.with_name(path.stem + ".part" + path.suffix)
-    dataset.save(str(tmp), binary=True)
-    os.replace(tmp, path)
 
 
 def _rows(ids, nodes):
@@ -514,13 +494,6 @@ def trace_shapes(s, order):
     if order == 2:
         return np.column_stack([(1.0 - s) * (1.0 - 2.0 * s), 4.0 * s * (1.0 - s), s * (2.0 * s - 1.0)])
     raise ValueError(f"order: expected 1 or 2, got {order!r}")
-
-
-def _tensor9(s):
-    """(m, 9) row-major 3x3 tensors of plane stresses (sxx, syy, sxy); szz left 0."""
-    out = np.zeros((len(s), 9))
-    out[:, 0], out[:, 4], out[:, 1], out[:, 3] = s[:, 0], s[:, 1], s[:, 2], s[:, 2]
-    return out
 
 
 __all__ = ["FarField", "G", "LOADS", "trace_shapes"]
