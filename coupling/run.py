@@ -71,9 +71,8 @@ def run_scene(source, out=None, progress=True):
     t_start = time.perf_counter()
     scene = load_scene(source)
     out = Path(out) if out is not None else Path("out") / scene["name"]
-    s_in = scene["install"]
     strategy, why = choose_strategy(scene)
-    scene = {**scene, "install": dict(s_in, strategy=strategy)}
+    scene = {**scene, "install": dict(scene["install"], strategy=strategy)}
     s_in = scene["install"]
     bar = Progress("target", enabled=progress)
     target = build_target(scene)
@@ -81,50 +80,14 @@ def run_scene(source, out=None, progress=True):
     bar = Progress("pack", enabled=progress)
     zone = prepare_zone(scene, target)
     bar.done(f"{len(zone.r)} discs")
-    kn, kt_kn = first_parameters(scene)
-    rel = relations() if s_in["calibrate"] else None
-    iterations, history, result, stats = [], [], None, None
     t_cal = time.perf_counter()
     track = [_central_particle(zone)]
-    states = [{"x": zone.x_free, "r": zone.r, "boundary": zone.boundary, "stage": "initial (stress-free)"}]
-    # calibration tunes on the static equilibrium (one sparse solve a step), then the scene's strategy runs
-    method = "static" if s_in["calibrate"] else strategy
-    for k in range(MAX_ITERATIONS if s_in["calibrate"] else 1):
-        bar = Progress(f"install {k + 1}", enabled=progress)
-        result = _install(zone, kn, kt_kn, scene, track, bar.update, method)
-        states += _states(zone, result, k + 1)
-        stats = summary(zone, result, target)
-        avg = [stats["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")]
-        iterations.append({"kn": kn, "kt_kn": kt_kn, "sxx": avg[0], "syy": avg[1], "sxy": avg[2],
-                           "relative_error": stats["relative_error"]["norm"], "steps": result.steps,
-                           "method": method})
-        bar.done(f"{method}, error {stats['relative_error']['norm']:.4f}")
-        if not s_in["calibrate"]:
-            break
-        tuning = method != strategy
-        if _within(stats, s_in["accuracy"] * (TUNE_MARGIN if tuning else 1.0)):
-            if not tuning:
-                break
-            method = strategy                   # tuned: the scene's own strategy with these parameters
-            continue
-        t_mean = [stats["target"][c] for c in ("sxx", "syy", "sxy")]
-        kn, kt_kn = next_parameters(kn, kt_kn, avg, t_mean, rel, history)
+    result, stats, iterations, states = _calibrate(scene, target, zone, track, progress)
     t_done = time.perf_counter()
     a = result.assembly
     n_broken = int(np.count_nonzero(a.state == dem.BROKEN))
     warnings = _warnings(zone, result, stats)
-    converged = bool(result.quasi_static and stats["relative_error"]["norm"] <= s_in["accuracy"]
-                     and n_broken == 0 and stats["field_error"]["n_interior"] > 0)
-    reasons = []
-    if n_broken:
-        reasons.append(f"{n_broken} bonds broke during the installation (the [contact] strengths are too low "
-                       "for the virgin stress, or the loading too fast): the state is no longer elastic")
-    if stats["field_error"]["n_interior"] == 0:
-        reasons.append("no RVE lies inside the zone: the averaged stress cannot be judged (see warnings)")
-    if not result.quasi_static:
-        reasons.append(f"no quasi-static state within relax_time: unbalanced-force ratio {result.ratio:.2e}")
-    if stats["relative_error"]["norm"] > s_in["accuracy"]:
-        reasons.append(f"relative_error.norm {stats['relative_error']['norm']:.4g} > accuracy {s_in['accuracy']}")
+    converged, reasons = _status(result, stats, n_broken, s_in["accuracy"])
     last = iterations[-1]
     report = {"schema": SCHEMA, "name": scene["name"]}
     report.update(packing_figures(result, zone, scene))
@@ -166,6 +129,63 @@ def run_scene(source, out=None, progress=True):
         write_json(stage / "report.json", report)
     bar.done(f"{len(report['files'])} files")
     return report
+
+
+def _calibrate(scene, target, zone, track, progress):
+    """The installation runs: one, or the calibration's until within accuracy.
+
+    The calibration tunes on the static equilibrium (one sparse solve a step), then runs the scene's
+    strategy with the tuned parameters (and tunes on that run if it still misses).
+
+    Returns
+    -------
+    result, stats : the last run and its statistics
+    iterations : list of dict (report.json's calibration.iterations)
+    states : list of dict (the particles.pvd series)
+    """
+    s_in = scene["install"]
+    strategy = s_in["strategy"]
+    kn, kt_kn = first_parameters(scene)
+    rel = relations() if s_in["calibrate"] else None
+    iterations, history = [], []
+    states = [{"x": zone.x_free, "r": zone.r, "boundary": zone.boundary, "stage": "initial (stress-free)"}]
+    method = "static" if s_in["calibrate"] else strategy
+    for k in range(MAX_ITERATIONS if s_in["calibrate"] else 1):
+        bar = Progress(f"install {k + 1}", enabled=progress)
+        result = _install(zone, kn, kt_kn, scene, track, bar.update, method)
+        states += _states(zone, result, k + 1)
+        stats = summary(zone, result, target)
+        avg = [stats["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")]
+        iterations.append({"kn": kn, "kt_kn": kt_kn, "sxx": avg[0], "syy": avg[1], "sxy": avg[2],
+                           "relative_error": stats["relative_error"]["norm"], "steps": result.steps,
+                           "method": method})
+        bar.done(f"{method}, error {stats['relative_error']['norm']:.4f}")
+        if not s_in["calibrate"]:
+            break
+        tuning = method != strategy
+        if _within(stats, s_in["accuracy"] * (TUNE_MARGIN if tuning else 1.0)):
+            if not tuning:
+                break
+            method = strategy                   # tuned: the scene's own strategy with these parameters
+            continue
+        t_mean = [stats["target"][c] for c in ("sxx", "syy", "sxy")]
+        kn, kt_kn = next_parameters(kn, kt_kn, avg, t_mean, rel, history)
+    return result, stats, iterations, states
+
+
+def _status(result, stats, n_broken, accuracy):
+    """``converged`` and the reasons it is not (report.json's ``reason``)."""
+    reasons = []
+    if n_broken:
+        reasons.append(f"{n_broken} bonds broke during the installation (the [contact] strengths are too low "
+                       "for the virgin stress, or the loading too fast): the state is no longer elastic")
+    if stats["field_error"]["n_interior"] == 0:
+        reasons.append("no RVE lies inside the zone: the averaged stress cannot be judged (see warnings)")
+    if not result.quasi_static:
+        reasons.append(f"no quasi-static state within relax_time: unbalanced-force ratio {result.ratio:.2e}")
+    if stats["relative_error"]["norm"] > accuracy:
+        reasons.append(f"relative_error.norm {stats['relative_error']['norm']:.4g} > accuracy {accuracy}")
+    return not reasons, reasons
 
 
 def _warnings(zone, result, stats):
