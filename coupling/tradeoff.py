@@ -54,6 +54,22 @@ def _scene_with(scene, overrides):
     return out
 
 
+def _reference(scene, kn, kt_kn):
+    """Target, zone (one packing) and the exact relaxed state (static equilibrium) of a scene; ‖target‖."""
+    target = build_target(scene)
+    zone = prepare_zone(scene, target)
+    exact = install(zone, kn, kt_kn, scene, strategy="static")
+    return target, zone, exact, frob(target.stress_at(zone.x_target).mean(axis=0))
+
+
+def _deviation(res, exact, t_norm):
+    """(largest deviation of the averaged means, rms per-particle deviation) from ``exact``, over ‖target‖."""
+    dev = res.averaged - exact.averaged
+    ok = ~np.isnan(dev[:, 0])
+    return (float(np.abs(np.nanmean(dev, axis=0)).max() / t_norm),
+            float(np.sqrt(np.mean(np.sum(dev[ok] ** 2, axis=1))) / t_norm))
+
+
 def sweep(source, kn=None, kt_kn=None, variants=VARIANTS, mean_radius=None, progress=None):
     """Run every variant on one packing of the scene; yield one row (dict) per run.
 
@@ -70,27 +86,22 @@ def sweep(source, kn=None, kt_kn=None, variants=VARIANTS, mean_radius=None, prog
     scene = load_scene(source)
     if mean_radius is not None:
         scene["particles"]["mean_radius"] = float(mean_radius)
-    target = build_target(scene)
-    zone = prepare_zone(scene, target)
     k0, r0 = first_parameters(scene)
     kn, kt_kn = kn or k0, kt_kn or r0
-    exact = install(zone, kn, kt_kn, scene, strategy="static")
-    t_norm = frob(target.stress_at(zone.x_target).mean(axis=0))
+    target, zone, exact, t_norm = _reference(scene, kn, kt_kn)
     for k, (method, strategy, overrides, ratio) in enumerate(variants):
         sc = _scene_with(scene, overrides)
         t0 = time.perf_counter()
         res = install(zone, kn, kt_kn, sc, strategy=strategy, relax_ratio=ratio)
         seconds = time.perf_counter() - t0
         st = summary(zone, res, target)
-        dev = res.averaged - exact.averaged
-        ok = ~np.isnan(dev[:, 0])
+        mean_dev, field_dev = _deviation(res, exact, t_norm)
         yield {"bench": "tradeoff", "scene": scene["name"], "particles": int(len(zone.r)), "method": method,
                "variant": _label(overrides, ratio), "seconds": seconds, "steps": int(res.steps),
                "quasi_static": bool(res.quasi_static),
                "relative_error": st["relative_error"]["norm"], "field_error_rms": st["field_error"]["rms"],
                "cv_sxx": st["averaged"]["sxx"]["cv"], "cv_syy": st["averaged"]["syy"]["cv"],
-               "method_error": float(np.abs(np.nanmean(dev, axis=0)).max() / t_norm),
-               "method_field_error": float(np.sqrt(np.mean(np.sum(dev[ok] ** 2, axis=1))) / t_norm)}
+               "method_error": mean_dev, "method_field_error": field_dev}
         if progress:
             progress(k + 1, len(variants))
 
@@ -165,10 +176,7 @@ def stability(source, kn, kt_kn, factors=STABILITY_FACTORS, damping=STABILITY_DA
     import dem
 
     scene = load_scene(source)
-    target = build_target(scene)
-    zone = prepare_zone(scene, target)
-    exact = install(zone, kn, kt_kn, scene, strategy="static")
-    t_norm = frob(target.stress_at(zone.x_target).mean(axis=0))
+    target, zone, exact, t_norm = _reference(scene, kn, kt_kn)
     total, k = len(factors) * len(damping), 0
     for alpha, xi in damping:
         for f in factors:
@@ -183,10 +191,8 @@ def stability(source, kn, kt_kn, factors=STABILITY_FACTORS, damping=STABILITY_DA
             except dem.InstabilityError as e:
                 row.update(stable=False, detail=str(e).split(";")[0][:120])
             else:
-                dev = res.averaged - exact.averaged
-                ok = ~np.isnan(dev[:, 0])
                 row.update(quasi_static=bool(res.quasi_static), steps=int(res.steps),
-                           method_field_error=float(np.sqrt(np.mean(np.sum(dev[ok] ** 2, axis=1))) / t_norm))
+                           method_field_error=_deviation(res, exact, t_norm)[1])
             row["seconds"] = time.perf_counter() - t0
             k += 1
             if progress:
