@@ -101,6 +101,33 @@ def facets_of_edges(m, edges):
     return order[pos]
 
 
+def _vector_basis(m, order, elements=None):
+    """The P1/P2 vector basis on ``m`` (integration exact for the stiffness), optionally on some elements."""
+    elem = ElementVector(ElementTriP2() if order == 2 else ElementTriP1())
+    return Basis(m, elem, intorder=2 * order, elements=elements)
+
+
+def _stiffness(basis, E, nu):
+    """The plane-strain stiffness matrix ∫ eps(v) : C : eps(u) dA."""
+    lam, mu = lame(E, nu)
+
+    @BilinearForm
+    def stiffness(u, v, w):
+        eps_u, eps_v = sym_grad(u), sym_grad(v)
+        return ddot(2 * mu * eps_u + lam * eye(trace(eps_u), 2), eps_v)
+    return asm(stiffness, basis)
+
+
+def _weight(basis, body):
+    """The load vector of a uniform body force ``body`` [N/m^3]."""
+    bx, by = (float(c) for c in body)
+
+    @LinearForm
+    def weight(v, w):
+        return bx * v[0] + by * v[1]
+    return asm(weight, basis)
+
+
 def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, order=2, elements=None,
                   point_loads=None):
     """Plane-strain elastic solve.
@@ -139,23 +166,10 @@ def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, or
     fixed, traction = dict(fixed or {}), dict(traction or {})
     mesh.require(lines=list(fixed) + list(traction))
     m = skfem_mesh(mesh)
-    elem = ElementVector(ElementTriP2() if order == 2 else ElementTriP1())
-    basis = Basis(m, elem, intorder=2 * order, elements=elements)
-    lam, mu = lame(E, nu)
-
-    @BilinearForm
-    def stiffness(u, v, w):
-        eps_u, eps_v = sym_grad(u), sym_grad(v)
-        return ddot(2 * mu * eps_u + lam * eye(trace(eps_u), 2), eps_v)
-
-    bx, by = (float(c) for c in body)
-
-    @LinearForm
-    def weight(v, w):
-        return bx * v[0] + by * v[1]
-
-    K = asm(stiffness, basis)
-    f = asm(weight, basis)
+    basis = _vector_basis(m, order, elements)
+    elem = basis.elem
+    K = _stiffness(basis, E, nu)
+    f = _weight(basis, body)
     for name, s in traction.items():
         fb = FacetBasis(m, elem, facets=facets_of_edges(m, mesh.lines[name]), intorder=2 * order)
         sxx, syy, sxy = (float(c) for c in s)
@@ -244,23 +258,10 @@ def boundary_flux(m, order, elements, E, nu, body, u=None, stress=None):
         The vector basis (its ``nodal_dofs`` / ``facet_dofs`` index the result).
     f : (N,) float
     """
-    elem = ElementVector(ElementTriP2() if order == 2 else ElementTriP1())
-    basis = Basis(m, elem, intorder=2 * order, elements=elements)
-    bx, by = (float(c) for c in body)
-
-    @LinearForm
-    def weight(v, w):
-        return bx * v[0] + by * v[1]
-
-    f_body = asm(weight, basis)
+    basis = _vector_basis(m, order, elements)
+    f_body = _weight(basis, body)
     if u is not None:
-        lam, mu = lame(E, nu)
-
-        @BilinearForm
-        def stiffness(a, v, w):
-            eps = sym_grad(a)
-            return ddot(2 * mu * eps + lam * eye(trace(eps), 2), sym_grad(v))
-        return basis, asm(stiffness, basis) @ u - f_body
+        return basis, _stiffness(basis, E, nu) @ u - f_body
 
     @LinearForm
     def work(v, w):
