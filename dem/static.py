@@ -41,7 +41,7 @@ import scipy.sparse.linalg as sla
 from . import stress as _stress
 from .assembly import BONDED
 from .law import ContactLaw
-from .stiffness import assemble, pair_geometry
+from .stiffness import LEVERS, assemble, pair_geometry
 
 __all__ = ["StaticSolution", "StaticSystem", "solve_static", "static_pair_forces",
            "static_micro_stress", "rattlers"]
@@ -83,6 +83,9 @@ class StaticSolution:
         Pairs in the linear network (intact bonds without a held end).
     residual : float
         Relative residual of the equilibrium equations of the free DOFs.
+    lever : str
+        Where the springs act: ``"contact"`` (insitu's law) or
+        ``"midpoint"`` (LAMMPS's BPM bond), :func:`dem.stiffness.pair_geometry`.
     """
 
     u: np.ndarray
@@ -94,6 +97,7 @@ class StaticSolution:
     rot_fixed: np.ndarray
     bonds: np.ndarray
     residual: float
+    lever: str = "contact"
 
     @property
     def constrained(self):
@@ -155,6 +159,9 @@ class StaticSystem:
     rotations_fixed : (n,) bool array_like, optional
         Rotations held at zero (default ``assembly.rot_fixed``); every other
         rotation, prescribed particles' included, is free.
+    lever : str
+        Lever arms of the springs: ``"contact"`` (r + gap/2, insitu's law)
+        or ``"midpoint"`` (half the centre distance, LAMMPS's BPM bond).
 
     Attributes
     ----------
@@ -182,9 +189,12 @@ class StaticSystem:
     nothing but the mechanism components, which it sets to zero).
     """
 
-    def __init__(self, assembly, law, fixed=None, rotations_fixed=None):
+    def __init__(self, assembly, law, fixed=None, rotations_fixed=None, lever="contact"):
         if not isinstance(law, ContactLaw):
             raise ValueError("law: expected a dem.ContactLaw")
+        if lever not in LEVERS:
+            raise ValueError(f"lever: expected one of {LEVERS}, got {lever!r}")
+        self.lever = lever
         a = assembly
         a.validate()
         n = a.n
@@ -201,7 +211,8 @@ class StaticSystem:
         a, law, n = self.assembly, self.law, self.assembly.n
         self.held, self.bonds = rattlers(a.pi, a.pj, a.state == BONDED, self.prescribed, held)
         kt_on = self.bonds if law.kt > 0 else np.zeros_like(self.bonds)
-        self.stiffness = assemble(a.x, a.r, a.pi, a.pj, law.kn * self.bonds, law.kt * kt_on)
+        self.stiffness = assemble(a.x, a.r, a.pi, a.pj, law.kn * self.bonds, law.kt * kt_on,
+                                  self.lever)
         known = np.zeros((n, 3), bool)
         known[self.prescribed | self.held, :2] = True
         self.rot_zero = self.rot_fixed | self.held | (_degree(a.pi, a.pj, kt_on, n) == 0)
@@ -312,7 +323,8 @@ class StaticSystem:
             reaction=np.where(on[:, None], r[:, :2], 0.0),
             reaction_moment=np.where(self.rot_fixed | self.held, r[:, 2], 0.0),
             prescribed=self.prescribed.copy(), held=self.held.copy(),
-            rot_fixed=self.rot_fixed.copy(), bonds=self.bonds.copy(), residual=float(residual))
+            rot_fixed=self.rot_fixed.copy(), bonds=self.bonds.copy(), residual=float(residual),
+            lever=self.lever)
 
 
 def _mask(m, n, name):
@@ -340,7 +352,8 @@ def _prescribed(displacement, prescribed):
     return d
 
 
-def solve_static(assembly, law, displacement=None, fixed=None, gravity=True, rotations_fixed=None):
+def solve_static(assembly, law, displacement=None, fixed=None, gravity=True, rotations_fixed=None,
+                 lever="contact"):
     """Small-displacement static equilibrium ``K u = f`` of the bonded network.
 
     Parameters
@@ -361,6 +374,9 @@ def solve_static(assembly, law, displacement=None, fixed=None, gravity=True, rot
         ``t_ext`` load always).
     rotations_fixed : (n,) bool array_like, optional
         Rotations held at zero (default ``assembly.rot_fixed``).
+    lever : str
+        ``"contact"`` (insitu's law, default) or ``"midpoint"`` (the springs
+        at the bond's middle, as LAMMPS's ``bpm/rotational``).
 
     Returns
     -------
@@ -374,7 +390,7 @@ def solve_static(assembly, law, displacement=None, fixed=None, gravity=True, rot
     --------
     StaticSystem : factorise once, solve several load cases.
     """
-    system = StaticSystem(assembly, law, fixed=fixed, rotations_fixed=rotations_fixed)
+    system = StaticSystem(assembly, law, fixed=fixed, rotations_fixed=rotations_fixed, lever=lever)
     return system.solve(displacement, gravity=gravity)
 
 
@@ -396,7 +412,8 @@ def static_pair_forces(assembly, law, solution):
     pi, pj : (b,) int64
         The bonds of the network (``solution.bonds``).
     contact_point : (b, 2) ndarray
-        At ``a_i = r_i + gap/2`` from i along n, in the reference
+        At the lever arm ``a_i`` from i along n (``r_i + gap/2``, or half
+        the distance for ``solution.lever == "midpoint"``), in the reference
         configuration [m] (the geometry of the linearisation).
     force : (b, 2) ndarray
         Force on pi from pj [N/m], ``kn d_n n + kt d_t t`` (tension positive).
@@ -407,7 +424,7 @@ def static_pair_forces(assembly, law, solution):
                          f"{a.n_pairs} now (an explicit run adds contact candidates); use the "
                          f"pairs it was solved with")
     pi, pj = a.pi[solution.bonds], a.pj[solution.bonds]
-    nv, tv, ai, aj = pair_geometry(a.x, a.r, pi, pj)
+    nv, tv, ai, aj = pair_geometry(a.x, a.r, pi, pj, solution.lever)
     du = solution.u[pj] - solution.u[pi]
     dn = np.einsum("ij,ij->i", du, nv)
     dt = np.einsum("ij,ij->i", du, tv) - aj * solution.theta[pj] - ai * solution.theta[pi]

@@ -8,6 +8,11 @@ and lever arms a_i, a_j the relative displacements at the contact point are
 and the pair adds ``k_n b_n b_n^T + k_t b_t b_t^T`` with b the coefficient
 vectors of d_n and d_t over (u_i, theta_i, u_j, theta_j). The same assembly
 with the damping coefficients gives the damping matrix.
+
+Lever arms (``lever``): ``"contact"`` -- insitu's law, the springs at the
+contact point, ``a = r + gap/2``; ``"midpoint"`` -- the springs at the
+middle of the bond, ``a_i = a_j = |x_j - x_i|/2``, as LAMMPS's
+``bond_style bpm/rotational`` acts (the two agree for equal radii).
 """
 import numpy as np
 import scipy.sparse as sp
@@ -23,17 +28,27 @@ def engaged_pairs(assembly):
     return (a.state == BONDED) | (a.normal_displacement() < 0.0)
 
 
-def pair_geometry(x, r, pi, pj):
-    """Unit normals (p, 2), tangents (p, 2) and lever arms a_i, a_j (p,) [m]."""
+LEVERS = ("contact", "midpoint")
+
+
+def pair_geometry(x, r, pi, pj, lever="contact"):
+    """Unit normals (p, 2), tangents (p, 2) and lever arms a_i, a_j (p,) [m].
+
+    ``lever``: ``"contact"`` (a = r + gap/2) or ``"midpoint"`` (a = d/2).
+    """
+    if lever not in LEVERS:
+        raise ValueError(f"lever: expected one of {LEVERS}, got {lever!r}")
     dxy = x[pj] - x[pi]
     d = np.hypot(dxy[:, 0], dxy[:, 1])
     n = dxy / d[:, None]
     t = np.column_stack([-n[:, 1], n[:, 0]])
+    if lever == "midpoint":
+        return n, t, 0.5 * d, 0.5 * d
     gap = d - r[pi] - r[pj]
     return n, t, r[pi] + 0.5 * gap, r[pj] + 0.5 * gap
 
 
-def assemble(x, r, pi, pj, cn, ct):
+def assemble(x, r, pi, pj, cn, ct, lever="contact"):
     """Assemble ``sum_k cn_k b_n b_n^T + ct_k b_t b_t^T`` as a CSR matrix (3n x 3n).
 
     Parameters
@@ -44,10 +59,12 @@ def assemble(x, r, pi, pj, cn, ct):
         Pairs to include.
     cn, ct : float or (p,) float
         Normal and tangential coefficients (stiffness [N/m^2] or damping).
+    lever : str
+        ``"contact"`` or ``"midpoint"`` (:func:`pair_geometry`).
     """
     n = len(r)
     p = len(pi)
-    nv, tv, ai, aj = pair_geometry(x, r, pi, pj)
+    nv, tv, ai, aj = pair_geometry(x, r, pi, pj, lever)
     z = np.zeros(p)
     one = np.ones(p)
     bn = np.column_stack([-nv[:, 0], -nv[:, 1], z, nv[:, 0], nv[:, 1], z])

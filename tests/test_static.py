@@ -202,3 +202,27 @@ def test_a_floating_cluster_is_held_and_carries_its_own_weight(block):
     np.testing.assert_allclose(sol.reaction[cluster].sum(axis=0), -a.mass[cluster].sum() * a.gravity, rtol=1e-9)
     alone = static.solve_static(bonded(x, r, gravity=(0.0, -9.81)), LAW, fixed=base[:-3], gravity=True)
     assert np.abs(sol.u[:-3] - alone.u).max() <= 1e-9 * np.abs(alone.u).max()
+
+
+def test_midpoint_lever_differs_from_the_contact_lever_only_in_the_rotations():
+    """Springs at the bond's middle (LAMMPS's BPM bond) against insitu's at the contact point, two discs."""
+    from dem.stiffness import assemble
+
+    x = np.array([[0.0, 0.0], [0.1 + 0.06 + 0.002, 0.0]])
+    r = np.array([0.1, 0.06])
+    pi, pj = np.array([0]), np.array([1])
+    kc = assemble(x, r, pi, pj, 1e9, 2e8).toarray()
+    km = assemble(x, r, pi, pj, 1e9, 2e8, lever="midpoint").toarray()
+    trans = [0, 1, 3, 4]
+    np.testing.assert_array_equal(kc[np.ix_(trans, trans)], km[np.ix_(trans, trans)])
+    # a rotation theta of disc 0 shears the bond by theta * lever: r_0 + g/2 against d/2
+    d, g = 0.162, 0.002
+    assert km[4, 2] / kc[4, 2] == pytest.approx((d / 2) / (0.1 + g / 2), rel=1e-12)
+    assert km[2, 2] == pytest.approx(2e8 * (d / 2) ** 2, rel=1e-12)
+    assert kc[2, 2] == pytest.approx(2e8 * (0.1 + g / 2) ** 2, rel=1e-12)
+    # equal discs: the same matrix
+    r_eq = np.array([0.08, 0.08])
+    np.testing.assert_allclose(assemble(x, r_eq, pi, pj, 1e9, 2e8).toarray(),
+                               assemble(x, r_eq, pi, pj, 1e9, 2e8, lever="midpoint").toarray(), rtol=1e-15)
+    with pytest.raises(ValueError, match="lever"):
+        assemble(x, r, pi, pj, 1e9, 2e8, lever="centre")
