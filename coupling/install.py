@@ -209,7 +209,7 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None, re
                      forces=(pi, pj, force))
 
 
-def install_static(zone, kn, kt_kn, scene, progress=None):
+def install_static(zone, kn, kt_kn, scene, progress=None, lever="contact"):
     """Strategy ``static``: the relaxed state solved directly, as the linear equilibrium of the bonds.
 
     The boundary particles get their target displacement, the others (and all
@@ -217,12 +217,14 @@ def install_static(zone, kn, kt_kn, scene, progress=None):
     :func:`dem.static.solve_static`, one sparse factorisation. It is the state
     strategies A and B relax to (README: they agree to the solver tolerance);
     there is no loading history (``steps`` 0, no loaded state).
+    ``lever="midpoint"`` puts the springs at the bonds' middles, as LAMMPS's
+    BPM bonds act (the LAMMPS export tunes its stiffnesses with it).
     """
     from dem.static import solve_static, static_micro_stress, static_pair_forces
 
     a, law, _ = make_assembly(zone, kn, kt_kn, scene)
     sol = solve_static(a, law, displacement=(zone.x_target - zone.x_free)[zone.boundary], fixed=zone.boundary,
-                       gravity=zone.gravity)
+                       gravity=zone.gravity, lever=lever)
     micro = dstress.voigt(static_micro_stress(a, law, sol))
     pi, pj, _, force = static_pair_forces(a, law, sol)
     a.x = zone.x_free + sol.u
@@ -237,30 +239,59 @@ def install_static(zone, kn, kt_kn, scene, progress=None):
                      forces=(pi, pj, force))
 
 
+def state_statistics(micro, averaged, target):
+    """report.json's ``target``, ``micro``, ``averaged`` and ``relative_error`` of a state.
+
+    Parameters
+    ----------
+    micro, averaged, target : (n, 3) float
+        Micro stress, RVE average (NaN where undefined) and target stress per
+        particle (sxx, syy, sxy) [Pa].
+    """
+    t_mean = target.mean(axis=0)
+    norm = frob(t_mean)
+    ok = ~np.isnan(averaged[:, 0])
+    avg_mean = averaged[ok].mean(axis=0)
+    rel = {k: float((avg_mean[j] - t_mean[j]) / norm) for j, k in enumerate(("sxx", "syy", "sxy"))}
+    rel["norm"] = float(frob(avg_mean - t_mean) / norm)
+    return {
+        "target": {k: float(t_mean[j]) for j, k in enumerate(("sxx", "syy", "sxy"))},
+        "micro": dstress.statistics(micro),
+        "averaged": dstress.statistics(averaged[ok]),
+        "relative_error": rel,
+    }
+
+
+def field_error(x, averaged, target, loops, r_rve):
+    """report.json's ``field_error``: ‖σ̄ − σ_target‖ / ‖σ_target‖ per interior particle.
+
+    Returns
+    -------
+    dict, (n,) bool
+        ``rms``, ``max``, ``n_interior``; the interior mask (farther than
+        ``r_rve`` from the boundary).
+    """
+    inner = dstress.interior_mask(x, loops, r_rve)
+    if not np.any(inner):
+        return {"rms": None, "max": None, "n_interior": 0}, inner
+    err = frob(averaged[inner] - target[inner]) / frob(target[inner])
+    return {"rms": float(np.sqrt(np.mean(err**2))), "max": float(err.max()), "n_interior": int(inner.sum())}, inner
+
+
 def summary(zone, result, target):
     """Statistics of a run against the target (report.json's stress keys)."""
     a = result.assembly
     t = target.stress_at(a.x)
-    t_mean = t.mean(axis=0)
-    norm = frob(t_mean)
-    avg_mean = np.nanmean(result.averaged, axis=0)
-    rel = {k: float((avg_mean[j] - t_mean[j]) / norm) for j, k in enumerate(("sxx", "syy", "sxy"))}
-    rel["norm"] = float(frob(avg_mean - t_mean) / norm)
-    inner = dstress.interior_mask(a.x, zone.loops, result.r_rve)
-    if np.any(inner):
-        err = frob(result.averaged[inner] - t[inner]) / frob(t[inner])
-        field_error = {"rms": float(np.sqrt(np.mean(err**2))), "max": float(err.max()),
-                       "n_interior": int(inner.sum())}
-    else:
-        field_error = {"rms": None, "max": None, "n_interior": 0}
+    stats = state_statistics(result.micro, result.averaged, t)
+    errors, inner = field_error(a.x, result.averaged, t, zone.loops, result.r_rve)
     return {
-        "target": {k: float(t_mean[j]) for j, k in enumerate(("sxx", "syy", "sxy"))},
-        "micro": dstress.statistics(result.micro),
-        "averaged": dstress.statistics(result.averaged[~np.isnan(result.averaged[:, 0])]),
+        "target": stats["target"],
+        "micro": stats["micro"],
+        "averaged": stats["averaged"],
         "averaged_interior": dstress.statistics(result.averaged[inner]) if np.any(inner) else None,
         "rve_radius": float(result.r_rve),
-        "relative_error": rel,
-        "field_error": field_error,
+        "relative_error": stats["relative_error"],
+        "field_error": errors,
     }
 
 
