@@ -200,6 +200,38 @@ def _relations(args):
     return 0
 
 
+def _export(args):
+    from .export import export_lammps
+    from .output import OutputError
+    from .scene import SceneError
+
+    if args.engine != "lammps":
+        raise InputError(f"export: unknown engine {args.engine!r} (available: lammps)")
+    scene = _load(args.scene)
+    out = Path(args.out) if args.out else Path("out") / f"{scene['name']}-lammps"
+    try:
+        meta = export_lammps(scene, out, progress=True)
+    except (SceneError, ValueError, OutputError) as e:
+        raise InputError(str(e)) from None
+    print(f"wrote {out}/in.insitu and {out}/data.insitu ({meta['n_particles']} discs, strategy "
+          f"{meta['strategy']}); run it there: cd {out} && mpirun -np 4 lmp -in in.insitu; "
+          f"then: insitu compare lammps {out}")
+    return 0
+
+
+def _compare(args):
+    from .lammps_results import ResultsError, compare
+
+    if args.engine != "lammps":
+        raise InputError(f"compare: unknown engine {args.engine!r} (available: lammps)")
+    try:
+        stats = compare(args.folder)
+    except ResultsError as e:
+        raise InputError(str(e)) from None
+    print(json.dumps(stats))
+    return 0
+
+
 def build_parser():
     p = argparse.ArgumentParser(prog="insitu", description=(
         "Virgin-stress installation in DEM subdomains of continuum rock models."))
@@ -223,6 +255,17 @@ def build_parser():
                    help="recompute the table (8 packings x 23 kt/kn values, ~35 s) into --out; "
                         "copy it to dem/data/micro_relations.json to ship it")
     m.set_defaults(func=_relations)
+    e = sub.add_parser("export", help="write the scene's installation for another engine: "
+                                      "export lammps SCENE --out DIR (data file + in.insitu)")
+    e.add_argument("engine", help="engine: lammps")
+    e.add_argument("scene", help="scene file (TOML)")
+    e.add_argument("--out", default=None, help="output folder (default out/<scene name>-lammps)")
+    e.set_defaults(func=_export)
+    q = sub.add_parser("compare", help="read an engine's result of an export and print report.json's "
+                                       "statistics as one JSON line: compare lammps DIR")
+    q.add_argument("engine", help="engine: lammps")
+    q.add_argument("folder", help="the export folder LAMMPS ran in")
+    q.set_defaults(func=_compare)
     b = sub.add_parser("bench", help="run a benchmark, print one JSON object a line")
     b.add_argument("name", help="benchmark: dem | packing | tradeoff | stability")
     b.add_argument("--sizes", default=None,
@@ -247,6 +290,23 @@ def _on_sigterm(signum, frame):
     raise Terminated()
 
 
+def _signal_behind(error):
+    """The KeyboardInterrupt or Terminated that caused ``error``, if any.
+
+    A signal handled while a numba function calls back into Python (loading
+    its cache) comes out of the call as a SystemError with the handler's
+    exception as its cause.
+    """
+    seen = set()
+    e = error
+    while e is not None and id(e) not in seen:
+        if isinstance(e, (KeyboardInterrupt, Terminated)):
+            return e
+        seen.add(id(e))
+        e = e.__cause__ or e.__context__
+    return None
+
+
 def main(argv=None):
     import signal
 
@@ -264,12 +324,15 @@ def main(argv=None):
     except InputError as e:
         print(f"insitu: {e}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, Terminated, SystemError) as e:
+        why = _signal_behind(e)
+        if why is None:
+            raise
+        if isinstance(why, Terminated):
+            print("insitu: terminated (SIGTERM)", file=sys.stderr)
+            return 143
         print("insitu: interrupted", file=sys.stderr)
         return 130
-    except Terminated:
-        print("insitu: terminated (SIGTERM)", file=sys.stderr)
-        return 143
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)

@@ -236,11 +236,16 @@ def test_a_signal_during_a_run_stops_it_with_a_message_and_leaves_nothing(tmp_pa
     scene = tmp_path / "small.toml"
     scene.write_text(SMALL_RUN.format(nu=0.19).replace("mean_radius = 0.0406", "mean_radius = 0.01"))
     out = tmp_path / "out"
+    # a shell's background job inherits SIGINT ignored, and Python then keeps it so: restore the default
     p = subprocess.Popen([sys.executable, "-m", "coupling", "run", str(scene), "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    time.sleep(6.0)                           # imports, the far field, then the packing of ~36 000 discs
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    first = p.stderr.readline()               # the target stage done: the packing of ~11 000 discs begins
+    assert first.startswith("target"), first
+    time.sleep(1.0)
     p.send_signal(getattr(signal, sig))
     _, err = p.communicate(timeout=60)
+    err = first + err
     assert p.returncode == code, err
     assert f"insitu: {word}" in err and "Traceback" not in err
     assert not out.exists() and [q.name for q in tmp_path.iterdir() if q.name.startswith(".")] == []
