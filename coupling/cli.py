@@ -213,6 +213,8 @@ def _export(args):
         meta = export_lammps(scene, out, progress=True)
     except (SceneError, ValueError, OutputError) as e:
         raise InputError(str(e)) from None
+    for w in meta["warnings"]:
+        print(f"warning: {w}", file=sys.stderr)
     print(f"wrote {out}/in.insitu and {out}/data.insitu ({meta['n_particles']} discs, strategy "
           f"{meta['strategy']}); run it there: cd {out} && mpirun -np 4 lmp -in in.insitu; "
           f"then: insitu compare lammps {out}")

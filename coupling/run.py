@@ -121,6 +121,11 @@ def run_scene(source, out=None, progress=True):
         if hand is not None:
             handover.write(hand, stage)
             vtk.interface(stage / "interface.vtp", hand)
+        if scene["output"]["lammps"]:
+            from .lammps_export import export
+
+            (stage / "lammps").mkdir()
+            export(stage / "lammps", zone, last["kn"], last["kt_kn"], scene, target, result, relations())
         report["timing"] = {"total_s": 0.0, "packing_s": zone.seconds, "calibration_s": t_done - t_cal,
                             "install_s": float(result.seconds), "output_s": 0.0}
         report["timing"]["output_s"] = time.perf_counter() - t_out
