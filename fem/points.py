@@ -46,31 +46,21 @@ class PointStress:
 
     @classmethod
     def from_file(cls, path):
-        """Read a CSV (header ``x,y,sxx,syy,sxy``) or an NPZ (arrays of those names)."""
+        """Read a CSV (header ``x,y,sxx,syy,sxy``) or an NPZ (arrays of those names).
+
+        Raises
+        ------
+        ValueError
+            Naming the file, and for a CSV the line: a missing column, a row
+            of the wrong length, a value that is not a finite number.
+        """
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"{path}: no such stress-points file")
-        try:
-            if path.suffix.lower() == ".npz":
-                with np.load(path) as z:
-                    missing = [c for c in COLUMNS if c not in z.files]
-                    if missing:
-                        raise ValueError(f"{path}: missing array(s) {', '.join(missing)}; "
-                                         f"expected {', '.join(COLUMNS)}")
-                    cols = {c: np.asarray(z[c], float).ravel() for c in COLUMNS}
-            else:
-                data = np.genfromtxt(path, delimiter=",", names=True, comments="#", dtype=float)
-                names = [n.strip().lower() for n in (data.dtype.names or ())]
-                missing = [c for c in COLUMNS if c not in names]
-                if missing:
-                    raise ValueError(f"{path}: missing column(s) {', '.join(missing)} in the header; "
-                                     f"expected {', '.join(COLUMNS)}")
-                data = np.atleast_1d(data)
-                cols = {c: np.asarray(data[data.dtype.names[names.index(c)]], float) for c in COLUMNS}
-        except ValueError as e:
-            if str(e).startswith(str(path)):
-                raise
-            raise ValueError(f"{path}: not a readable table of {', '.join(COLUMNS)} ({e})") from None
+        if path.suffix.lower() == ".npz":
+            cols = _read_npz(path)
+        else:
+            cols = _read_csv(path)
         return cls(np.column_stack([cols["x"], cols["y"]]),
                    np.column_stack([cols["sxx"], cols["syy"], cols["sxy"]]), str(path))
 
@@ -83,3 +73,52 @@ class PointStress:
             raise ValueError(f"{self.source}: {len(out)} of {len(x)} points lie outside the stress points' "
                              f"hull, the first at ({x[out[0], 0]:.6g}, {x[out[0], 1]:.6g}) m")
         return s
+
+
+def _read_npz(path):
+    try:
+        with np.load(path) as z:
+            missing = [c for c in COLUMNS if c not in z.files]
+            if missing:
+                raise ValueError(f"{path}: missing array(s) {', '.join(missing)}; expected {', '.join(COLUMNS)}")
+            return {c: np.asarray(z[c], float).ravel() for c in COLUMNS}
+    except (OSError, ValueError, EOFError) as e:
+        if str(e).startswith(str(path)):
+            raise
+        raise ValueError(f"{path}: not a readable NPZ of {', '.join(COLUMNS)} ({type(e).__name__})") from None
+
+
+def _read_csv(path):
+    """Columns of a comma-separated table with a header, checked line by line (1-based file lines)."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{path}: not a text (UTF-8) file; expected a CSV with the header "
+                         f"{','.join(COLUMNS)}") from None
+    except OSError as e:
+        raise ValueError(f"{path}: cannot read ({e.strerror or e})") from None
+    rows = [(k, ln.split("#", 1)[0].strip()) for k, ln in enumerate(text.splitlines(), start=1)]
+    rows = [(k, ln) for k, ln in rows if ln]
+    if not rows:
+        raise ValueError(f"{path}: empty; expected a CSV with the header {','.join(COLUMNS)}")
+    head_line, head = rows[0]
+    names = [h.strip().lower() for h in head.split(",")]
+    missing = [c for c in COLUMNS if c not in names]
+    if missing:
+        raise ValueError(f"{path}: line {head_line}: missing column(s) {', '.join(missing)} in the header; "
+                         f"expected {', '.join(COLUMNS)}")
+    index = [names.index(c) for c in COLUMNS]
+    values = np.empty((len(rows) - 1, len(COLUMNS)))
+    for r, (k, ln) in enumerate(rows[1:]):
+        fields = ln.split(",")
+        if len(fields) != len(names):
+            raise ValueError(f"{path}: line {k}: {len(fields)} values, the header has {len(names)}")
+        for c, i in enumerate(index):
+            try:
+                v = float(fields[i])
+            except ValueError:
+                raise ValueError(f"{path}: line {k}: {COLUMNS[c]} = {fields[i].strip()!r} is not a number") from None
+            if not np.isfinite(v):
+                raise ValueError(f"{path}: line {k}: {COLUMNS[c]} = {fields[i].strip()} is not finite")
+            values[r, c] = v
+    return {c: values[:, j] for j, c in enumerate(COLUMNS)}
