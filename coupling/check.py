@@ -7,6 +7,7 @@ radii and contact parameters (about 2 000 discs, a second); the times use
 the throughput measured on this machine (estimates, good to a factor of 2).
 """
 import math
+import os
 
 import numpy as np
 
@@ -15,7 +16,7 @@ from dem.geometry import domain_area
 from dem.packing import BYTES_PER_DISC, estimate_count, pack, prepare_loops, zone_inradius
 
 from .install import RELAX_CAP
-from .scene import load_scene
+from .scene import SceneError, load_scene
 from .target import build_target
 
 #: discs of the sample packing that measures the time step and the throughput
@@ -47,8 +48,58 @@ def _sample(scene, kn, kt_kn):
     return a, law, dem.Damping(d["alpha"], d["alpha"], d["xi"], d["xi"])
 
 
-def check_scene(source):
+def available_memory():
+    """Memory this machine can give a run now [bytes] (MemAvailable; the free pages where unknown)."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return 8 * 2**30
+
+
+def memory_estimate(scene, area):
+    """(discs, bytes) a run of the scene needs at its peak, from the zone's area [m^2]."""
+    p = scene["particles"]
+    n = float(estimate_count(area, p["mean_radius"], p["cv"]))
+    return n, n * max(BYTES_PER_DISC, DEM_BYTES_PER_DISC)
+
+
+def preflight(scene, loops, available=None):
+    """Refuse a scene that needs more memory than the machine has, before anything is allocated.
+
+    ``loops``: the DEM zone [outer, holes...] [m]; ``available`` [bytes] (default: this machine's).
+
+    Raises
+    ------
+    SceneError
+        Naming ``particles.mean_radius``, the estimate and what is available.
+    """
+    n, need = memory_estimate(scene, domain_area(loops))
+    have = available_memory() if available is None else available
+    if need > have:
+        r = scene["particles"]["mean_radius"]
+        fit = r * math.sqrt(need / have)
+        raise SceneError(f"particles.mean_radius: {r:g} m gives about {n:.3g} discs, which need about "
+                         f"{_size(need)} of memory; this machine has {_size(have)} available: use a mean radius "
+                         f"of at least {fit:.3g} m (or a smaller zone, or a larger machine: README 'Larger models')")
+    return n, need
+
+
+def _size(b):
+    return f"{b / 2**30:.3g} GB" if b >= 2**30 else f"{b / 2**20:.3g} MB"
+
+
+def check_scene(source, sample=True):
     """What a run of the scene would model.
+
+    ``sample=False`` (``insitu check --quick``) validates and estimates without
+    the sample packing: no time step, no step counts or times.
 
     Returns
     -------
@@ -69,9 +120,21 @@ def check_scene(source):
     strategy, _ = choose_strategy(scene)
     target = build_target(scene)
     area = domain_area(target.loops)
-    p, s_in = scene["particles"], scene["install"]
-    n = int(round(estimate_count(area, p["mean_radius"], p["cv"])))
+    s_in = scene["install"]
+    n, memory = preflight(scene, target.loops)
+    n = int(round(n))
     kn, kt_kn = first_parameters(scene)
+    given = scene["contact"]["kn"] is not None and scene["contact"]["kt_kn"] is not None
+    warnings = _needs(scene, target, n)
+    out = {
+        "name": scene["name"], "target": target.description, "zone_area": float(area), "particles": n,
+        "contact": {"kn": kn, "kt_kn": kt_kn, "source": "scene" if given else "relations (first guess)"},
+        "memory_bytes": int(memory), "memory_available_bytes": int(available_memory()),
+        "calibrate": bool(s_in["calibrate"]), "strategy": strategy, "warnings": warnings,
+        "dt": None, "steps": None, "seconds": None,
+    }
+    if not sample:
+        return out
     a, law, damping = _sample(scene, kn, kt_kn)
     solver = dem.ExplicitSolver(a, law, damping, dt_safety=s_in["dt_safety"],
                                 allow_unstable=s_in["allow_unstable"])
@@ -82,19 +145,14 @@ def check_scene(source):
     per_run_max = (n_load + RELAX_CAP * n_relax) * n * SECONDS_PER_PARTICLE_STEP
     if strategy == "static":
         per_run = per_run_max = n * SECONDS_PER_STATIC_DISC
-    given = scene["contact"]["kn"] is not None and scene["contact"]["kt_kn"] is not None
-    warnings = _needs(scene, target, n)
-    return {
-        "name": scene["name"], "target": target.description, "zone_area": float(area), "particles": n,
-        "contact": {"kn": kn, "kt_kn": kt_kn, "source": "scene" if given else "relations (first guess)"},
+    out.update({
         "dt": float(dt),
         "steps": {"loading": n_load, "relaxation_min": n_relax, "relaxation_max": math.ceil(RELAX_CAP * n_relax)},
-        "memory_bytes": int(n * max(BYTES_PER_DISC, DEM_BYTES_PER_DISC)),
         "seconds": {"packing": n / PACKING_RATE, "per_run": per_run,
                     "per_run_max": per_run_max,
                     "typical": n / PACKING_RATE + (2 if s_in["calibrate"] else 1) * per_run},
-        "calibrate": bool(s_in["calibrate"]), "strategy": strategy, "warnings": warnings,
-    }
+    })
+    return out
 
 
 def _needs(scene, target, n):
@@ -120,15 +178,20 @@ def _needs(scene, target, n):
 def format_check(c):
     """The one-screen text of :func:`check_scene`."""
     s = c["seconds"]
-    return "\n".join([
+    head = [
         f"{c['name']}: scene valid",
         f"target     {c['target']}",
         f"DEM zone   {c['zone_area']:.4g} m2, about {c['particles']} particles",
         f"contact    kn = {c['contact']['kn']:.4g} Pa, kt/kn = {c['contact']['kt_kn']:.4f} ({c['contact']['source']})",
+        f"memory     about {_size(c['memory_bytes'])} at the packing's peak ({_size(c['memory_available_bytes'])} "
+        f"available)",
+    ]
+    if s is None:
+        return "\n".join(head + [f"warning: {w}" for w in c["warnings"]])
+    return "\n".join(head + [
         ("strategy   static: one sparse solve per run, no time steps" if c["strategy"] == "static" else
          f"time step  {c['dt']:.3g} s; loading {c['steps']['loading']} steps, relaxation until quasi-static, "
          f"~{c['steps']['relaxation_min']} steps (relax_time), at most {c['steps']['relaxation_max']}"),
-        f"memory     about {c['memory_bytes'] / 2**20:.0f} MB at the packing's peak",
         f"time       packing ~{s['packing']:.0f} s, each installation run ~{s['per_run']:.0f} s "
         f"(at most {s['per_run_max']:.0f} s); "
         f"~{s['typical']:.0f} s in all with {'a calibration of usually 1-2 runs' if c['calibrate'] else 'one run'}",

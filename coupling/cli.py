@@ -6,6 +6,7 @@ Exit status: 0 done, 2 bad input (one message on stderr, no traceback),
 import argparse
 import json
 import sys
+import unicodedata
 from pathlib import Path
 
 
@@ -163,7 +164,7 @@ def _run(args):
     except (SceneError, ValueError, OutputError, TimeStepError) as e:
         raise InputError(str(e)) from None
     except RunFailed as e:
-        print(f"insitu: numerical instability: {e}", file=sys.stderr)
+        print(f"insitu: numerical instability: {one_line(str(e))}", file=sys.stderr)
         return 4
     print_summary(report, out)
     return exit_status(report)
@@ -175,7 +176,7 @@ def _check(args):
 
     scene = _load(args.scene)
     try:
-        c = check_scene(scene)
+        c = check_scene(scene, sample=not args.quick)
     except (SceneError, ValueError) as e:
         raise InputError(str(e)) from None
     print(format_check(c))
@@ -245,6 +246,8 @@ def build_parser():
     c = sub.add_parser("check", help="validate a scene and print what a run would model (particles, time step, "
                                      "steps, memory, time) without running it")
     c.add_argument("scene", help="scene file (TOML)")
+    c.add_argument("--quick", action="store_true",
+                   help="validate and estimate particles and memory only (no sample packing for the time step)")
     c.set_defaults(func=_check)
     k = sub.add_parser("pack", help="pack the scene's [domain] as given and report the packing's quality")
     k.add_argument("scene", help="scene file (TOML)")
@@ -284,12 +287,37 @@ def build_parser():
 
 
 
+def one_line(message):
+    """``message`` with control characters (newlines from a file name or key, say) shown escaped."""
+    return "".join(repr(c)[1:-1] if unicodedata.category(c) == "Cc" else c for c in message)
+
+
 class Terminated(BaseException):
     """SIGTERM arrived: unwind like Ctrl-C (staging folders removed), then exit 143."""
 
 
 def _on_sigterm(signum, frame):
     raise Terminated()
+
+
+def _retry_swallowed_signal(unraisable):
+    """``sys.unraisablehook``: a Ctrl-C or SIGTERM that landed in a finalizer is sent again, not lost.
+
+    Python cannot raise from a garbage-collection callback; it would print
+    "Exception ignored ... KeyboardInterrupt" and run on. A helper thread
+    sends the signal again a moment later, when the main thread is back in
+    ordinary code; other unraisable errors are reported as usual.
+    """
+    import os
+    import signal
+    import threading
+    import time
+
+    if isinstance(unraisable.exc_value, (KeyboardInterrupt, Terminated)):
+        sig = signal.SIGINT if isinstance(unraisable.exc_value, KeyboardInterrupt) else signal.SIGTERM
+        threading.Thread(target=lambda: (time.sleep(0.02), os.kill(os.getpid(), sig)), daemon=True).start()
+    else:
+        sys.__unraisablehook__(unraisable)
 
 
 def _signal_behind(error):
@@ -321,10 +349,11 @@ def main(argv=None):
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     except ValueError:               # not the main thread (an embedding application): leave SIGTERM alone
         previous = None
+    hook, sys.unraisablehook = sys.unraisablehook, _retry_swallowed_signal
     try:
         return args.func(args)
     except InputError as e:
-        print(f"insitu: {e}", file=sys.stderr)
+        print(f"insitu: {one_line(str(e))}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, Terminated, SystemError) as e:
         why = _signal_behind(e)
@@ -336,6 +365,7 @@ def main(argv=None):
         print("insitu: interrupted", file=sys.stderr)
         return 130
     finally:
+        sys.unraisablehook = hook
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
 

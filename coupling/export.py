@@ -7,6 +7,7 @@ files into ``<out>/lammps`` from its own (explicit) run.
 """
 from pathlib import Path
 
+from .check import preflight
 from .install import prepare_zone
 from .lammps_export import export
 from .output import output_folder
@@ -38,6 +39,7 @@ def export_lammps(source, out, progress=True):
     tuned = {**scene, "install": dict(scene["install"], strategy="static")}
     bar = Progress("target", enabled=progress)
     target = build_target(tuned)
+    preflight(tuned, target.loops)
     bar.done(target.kind)
     bar = Progress("pack", enabled=progress)
     zone = prepare_zone(tuned, target)

@@ -29,7 +29,10 @@ def pack_scene(scene, out):
     dict
         The content of packing.json.
     """
+    from .check import preflight
+
     loops = domain_loops(scene)
+    preflight(scene, loops)
     p = scene["particles"]
     t0 = time.perf_counter()
     try:

@@ -11,6 +11,7 @@ from dem import stress as dstress
 
 from . import handover, plots, vtk
 from .calibration import Relations, frob, next_parameters
+from .check import preflight
 from .install import install, packing_figures, prepare_zone, summary
 from .output import output_folder, write_json
 from .progress import Progress
@@ -76,6 +77,7 @@ def run_scene(source, out=None, progress=True):
     s_in = scene["install"]
     bar = Progress("target", enabled=progress)
     target = build_target(scene)
+    preflight(scene, target.loops)          # more memory than the machine has: refused before packing
     bar.done(target.kind + (f" (FE model of {target.farfield.n_nodes()} nodes)" if target.farfield else ""))
     bar = Progress("pack", enabled=progress)
     zone = prepare_zone(scene, target)
