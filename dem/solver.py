@@ -243,12 +243,10 @@ class ExplicitSolver:
             self._check_dt()
 
     def _check_stability(self):
+        what = self._non_finite()
+        if what:
+            self._unstable(what)
         a = self.a
-        for name in ("x", "v", "omega"):
-            arr = getattr(a, name)
-            if not np.all(np.isfinite(arr)):
-                p = int(np.argwhere(~np.isfinite(arr))[0][0])
-                self._unstable(f"non-finite {name} at particle {p}")
         ke, pe = self.energies()
         e = ke + pe
         # a kinematic drive feeds energy in from rest: measure growth against at least the
@@ -264,6 +262,34 @@ class ExplicitSolver:
             p = int(np.argmax(a.mass * np.einsum("ij,ij->i", a.v, a.v)))
             self._unstable(f"energy grew {e / e0:.3g}x in {CHECK_EVERY} steps "
                            f"(fastest particle {p})")
+
+    def _non_finite(self):
+        """Where the state holds a NaN or inf ("" if nowhere).
+
+        A bond's shear spring first (naming the pair and its particles), else
+        a particle's position, velocity, rotation, force or torque (naming the
+        particle and where it last was); with how far the fault has spread.
+        """
+        a = self.a
+        bad = ~np.isfinite(a.ut)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            return (f"non-finite tangential displacement of pair {k} (bond between particles "
+                    f"{int(a.pi[k])} and {int(a.pj[k])}, near {self._where(int(a.pi[k]))}); "
+                    f"{int(bad.sum())} of {len(bad)} pairs non-finite")
+        for name in ("x", "v", "omega", "theta", "force", "torque"):
+            arr = getattr(a, name)
+            bad = ~np.isfinite(arr.reshape(len(arr), -1)).all(axis=1)
+            if bad.any():
+                p = int(np.flatnonzero(bad)[0])
+                return (f"non-finite {name} at particle {p} (near {self._where(p)}); "
+                        f"{int(bad.sum())} of {len(bad)} particles non-finite")
+        return ""
+
+    def _where(self, p):
+        """``"(x, y) m"``: the particle's position, or its last finite one (at the neighbour rebuild)."""
+        x = self.a.x[p] if np.all(np.isfinite(self.a.x[p])) else self.x_ref[p]
+        return f"({x[0]:.6g}, {x[1]:.6g}) m"
 
     def _unstable(self, what):
         raise InstabilityError(
