@@ -196,8 +196,27 @@ def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, or
         D = np.unique(np.concatenate([D, unused, held]))
     else:
         floating = []
-    u = solve(*condense(K, f, D=D))
+    u = _solve(K, f, D)
     return Solution(basis, u, corner_stress(basis, u, E, nu), held, floating)
+
+
+def _solve(K, f, D):
+    """Displacements of the condensed system; ValueError if it is singular or the result not finite."""
+    import warnings
+
+    from scipy.sparse.linalg import MatrixRankWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MatrixRankWarning)
+        warnings.simplefilter("ignore", RuntimeWarning)     # overflow shows as a non-finite result below
+        try:
+            u = solve(*condense(K, f, D=D))
+        except MatrixRankWarning:
+            raise ValueError("the far-field stiffness matrix is singular: a part of the mesh is not held "
+                             "by the supports, or E is out of range") from None
+    if not np.all(np.isfinite(u)):
+        raise ValueError("the far-field displacements are not finite (E, density or the loads out of range)")
+    return u
 
 
 def _hold_floating(basis, elements, fixed):

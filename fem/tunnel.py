@@ -28,6 +28,9 @@ _CORES = ("continuum", "dem")
 
 _MODEL = "insitu_tunnel"
 
+#: the shortest length a tunnel scene may have [m]; gmsh's geometry tolerance is ~1e-8 of the block
+MIN_LENGTH = 1e-4
+
 
 def tunnel_mesh(path, *, width=60.0, height=60.0, depth=30.0, shape="circle", radius=3.0,
                 wall_height=None, ring=2.0, dem_polygon=None, h_fine=None, h_coarse=None,
@@ -104,14 +107,19 @@ def tunnel_mesh(path, *, width=60.0, height=60.0, depth=30.0, shape="circle", ra
                    wall_height=wall_height, ring=ring, dem_polygon=dem_polygon, h_fine=h_fine,
                    h_coarse=h_coarse, surface_y=surface_y, core=core)
     with _gmsh_session(_options(p)):
-        surfaces = _build_geometry(p)
-        curves = _classify_curves(surfaces, p)
-        if p["core"] == "dem":
-            surfaces["dem"] = sorted(surfaces["dem"] + surfaces.pop("tunnel"))
-        _add_physical_groups(surfaces, curves)
-        zone_curves = curves["interface"] + (curves["tunnel_boundary"] if p["core"] == "continuum" else [])
-        _set_size_field(surfaces["dem"], zone_curves, p)
-        gmsh.model.mesh.generate(2)
+        try:
+            surfaces = _build_geometry(p)
+            curves = _classify_curves(surfaces, p)
+            if p["core"] == "dem":
+                surfaces["dem"] = sorted(surfaces["dem"] + surfaces.pop("tunnel"))
+            _add_physical_groups(surfaces, curves)
+            zone_curves = curves["interface"] + (curves["tunnel_boundary"] if p["core"] == "continuum" else [])
+            _set_size_field(surfaces["dem"], zone_curves, p)
+            gmsh.model.mesh.generate(2)
+        except Exception as e:            # gmsh raises bare Exceptions; a geometry it cannot build is bad input
+            if isinstance(e, ValueError):
+                raise
+            raise ValueError(f"gmsh could not build this tunnel geometry ({e})") from None
         gmsh.write(str(path))
     return path
 
@@ -136,14 +144,16 @@ def _finite(name, value):
         raise ValueError(f"{name} must be a finite number [m], got {value!r}") from None
     if not math.isfinite(v):
         raise ValueError(f"{name} must be a finite number [m], got {value!r}")
+    if abs(v) > 1e7:
+        raise ValueError(f"{name} must lie within +-1e7 m (a unit slip?), got {value!r}")
     return v
 
 
 def _positive(name, value):
     """``value`` as a positive finite float, or ValueError naming ``name``."""
     v = _finite(name, value)
-    if v <= 0.0:
-        raise ValueError(f"{name} must be positive [m], got {value!r}")
+    if v < MIN_LENGTH:
+        raise ValueError(f"{name} must be at least {MIN_LENGTH:g} m, got {value!r}")
     return v
 
 
@@ -166,7 +176,46 @@ def _validated(*, width, height, depth, shape, radius, wall_height, ring, dem_po
         _check_ring_in_block(p)
     else:
         p["polygon"] = _checked_polygon(dem_polygon, p)
+    _check_mesh_size(p)
     return p
+
+
+#: triangles beyond which the built-in scene is refused before gmsh meshes it: the P2 model's
+#: direct solve grows faster than its size (30 000 triangles, 120 000 unknowns: 8 s here), and a
+#: far field around a DEM zone needs far fewer (the shipped tunnel has 734)
+MAX_TRIANGLES = 50_000
+
+
+def estimate_triangles(p):
+    """Triangles gmsh will make for validated parameters ``p``: fine band plus coarse block.
+
+    The fine size holds over the DEM zone's bounding box grown by ``ring``
+    (clipped to the block), the coarse size elsewhere; an equilateral
+    triangle of edge h covers sqrt(3)/4 h^2, and gmsh's meshes hold about 1.5
+    times that count (measured 1.4-1.9 on the shipped and test scenes).
+    """
+    x0, x1, y0, y1 = _block_box(p)
+    if p["polygon"] is not None:
+        (zx0, zy0), (zx1, zy1) = p["polygon"].min(axis=0), p["polygon"].max(axis=0)
+    else:
+        below = p["radius"] if p["shape"] == "circle" else p["wall_height"]
+        zx0, zx1 = -(p["radius"] + p["ring"]), p["radius"] + p["ring"]
+        zy0, zy1 = p["yc"] - below - p["ring"], p["yc"] + p["radius"] + p["ring"]
+    t = p["ring"]
+    fine = (max(0.0, min(x1, zx1 + t) - max(x0, zx0 - t)) * max(0.0, min(y1, zy1 + t) - max(y0, zy0 - t)))
+    block = (x1 - x0) * (y1 - y0)
+    cell = math.sqrt(3.0) / 4.0
+    return 1.5 * (fine / (cell * p["h_fine"] ** 2) + max(block - fine, 0.0) / (cell * p["h_coarse"] ** 2))
+
+
+def _check_mesh_size(p):
+    """ValueError naming h_fine / h_coarse if the mesh would exceed :data:`MAX_TRIANGLES`."""
+    n = estimate_triangles(p)
+    if n > MAX_TRIANGLES:
+        raise ValueError(f"h_fine = {p['h_fine']:g} m and h_coarse = {p['h_coarse']:g} m in a block of "
+                         f"{p['width']:g} m x {p['height']:g} m give about {n:.3g} triangles, more than the "
+                         f"{MAX_TRIANGLES:,} a far-field model here may have: raise h_fine or h_coarse, or "
+                         f"shrink the block")
 
 
 def _mesh_sizes(p, h_fine, h_coarse):
