@@ -39,11 +39,40 @@ def put(data, name, values):
         arr.SetComponentName(k, c)
 
 
+#: the XML writer for each suffix written here
+_WRITERS = {".vtp": "vtkXMLPolyDataWriter", ".vtu": "vtkXMLUnstructuredGridWriter"}
+
+
 def save(dataset, path, units):
-    """Write ``dataset`` to ``path`` (its suffix picks the format) with the ``units`` field data, atomically."""
+    """Write ``dataset`` to ``path`` (``.vtp`` or ``.vtu``) with the ``units`` field data, atomically.
+
+    VTK renders the file into memory and Python writes it: a full disk or a
+    size limit raises OSError here (VTK's own file writer aborts the process
+    on a failed write).
+    """
     path = Path(path)
     dataset.field_data["units"] = np.array([f"{k}: {u}" for k, u in units.items()])
     tmp = path.with_name(path.stem + ".part" + path.suffix)
-    dataset.save(str(tmp), binary=True)
-    os.replace(tmp, path)
+    try:
+        tmp.write_bytes(to_bytes(dataset, path.suffix))
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
     return path
+
+
+def to_bytes(dataset, suffix):
+    """The VTK XML file of a pyvista ``dataset`` (binary data inline as base64, zlib-compressed) as bytes."""
+    from vtkmodules import vtkIOXML
+
+    if suffix.lower() not in _WRITERS:
+        raise ValueError(f"suffix: expected one of {', '.join(_WRITERS)}, got {suffix!r}")
+    writer = getattr(vtkIOXML, _WRITERS[suffix.lower()])()
+    writer.SetInputData(dataset)
+    writer.SetDataModeToBinary()
+    writer.SetCompressorTypeToZLib()
+    writer.WriteToOutputStringOn()
+    if writer.Write() != 1:
+        raise OSError(f"VTK could not render the {suffix} file")
+    return writer.GetOutputString().encode("utf-8")     # binary mode is inline base64: text
