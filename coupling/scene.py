@@ -21,7 +21,9 @@ REQUIRED = object()   # marker: no default
 OPTIONAL = None       # marker: may be absent (stays None)
 
 
-def _number(lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False, allow_inf=False):
+def _number(lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False, allow_inf=False, unit=""):
+    unit = f" {unit}" if unit else ""
+
     def check(key, v):
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise SceneError(f"{key}: expected a number, got {_show(v)}")
@@ -30,17 +32,23 @@ def _number(lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False, allow_inf=F
             raise SceneError(f"{key}: expected a finite number, got {v}")
         if v < lo or (lo_open and v == lo) or v > hi or (hi_open and v == hi):
             raise SceneError(f"{key}: expected a value in {'(' if lo_open else '['}{lo:g}, "
-                             f"{hi:g}{')' if hi_open else ']'}, got {v:g}")
+                             f"{hi:g}{')' if hi_open else ']'}{unit}, got {v:g}")
         return v
     return check
 
 
-def _positive(key, v):
-    return _number(0.0, lo_open=True)(key, v)
+#: bounds that no scene on Earth needs to pass: they catch a unit slip (mm for m, MPa for Pa
+#: read as 1e6 times too large) before it overflows a solver
+MAX_LENGTH = 1e7           # m, beyond the Earth's radius
+MAX_STRESS = 1e10          # Pa, 10 GPa: ten times the virgin stress 30 km down
 
 
-def _finite(key, v):
-    return _number()(key, v)
+def _coordinate(key, v):
+    return _number(-MAX_LENGTH, MAX_LENGTH, unit="m")(key, v)
+
+
+def _stress(key, v):
+    return _number(-MAX_STRESS, MAX_STRESS, unit="Pa")(key, v)
 
 
 def _integer(lo=0):
@@ -78,7 +86,7 @@ def _point(key, v):
         v = v.tolist()
     if not isinstance(v, list) or len(v) != 2:
         raise SceneError(f"{key}: expected a point [x, y] in metres, got {_show(v)}")
-    return [_finite(f"{key}[{i}]", c) for i, c in enumerate(v)]
+    return [_coordinate(f"{key}[{i}]", c) for i, c in enumerate(v)]
 
 
 def _polygon(key, v):
@@ -104,18 +112,18 @@ def _show(v):
 #: section -> key -> (check, default)
 SCHEMA = {
     "material": {
-        "E": (_positive, REQUIRED),
+        "E": (_number(1e3, 1e13, unit="Pa"), REQUIRED),
         "nu": (_number(-1.0, 0.5, lo_open=True, hi_open=True), REQUIRED),
-        "density": (_positive, REQUIRED),
+        "density": (_number(1.0, 1e5, unit="kg/m3"), REQUIRED),
     },
     "virgin_stress": {
         "kind": (_choice("uniform", "geostatic", "farfield"), REQUIRED),
-        "sxx": (_finite, 0.0),
-        "syy": (_finite, 0.0),
-        "sxy": (_finite, 0.0),
-        "surface_y": (_finite, 0.0),
-        "K0": (_number(0.0), 0.5),
-        "sxx_tectonic": (_finite, 0.0),
+        "sxx": (_stress, 0.0),
+        "syy": (_stress, 0.0),
+        "sxy": (_stress, 0.0),
+        "surface_y": (_coordinate, 0.0),
+        "K0": (_number(0.0, 100.0), 0.5),
+        "sxx_tectonic": (_stress, 0.0),
     },
     "domain": {
         "polygon": (_polygon, OPTIONAL),
@@ -130,12 +138,12 @@ SCHEMA = {
         "points": (_string, OPTIONAL),
     },
     "particles": {
-        "mean_radius": (_positive, REQUIRED),
+        "mean_radius": (_number(1e-6, 1e3, unit="m"), REQUIRED),
         "cv": (_number(0.0, 0.6), 0.25),
         "seed": (_integer(0), 1),
     },
     "contact": {
-        "kn": (_positive, OPTIONAL),
+        "kn": (_number(0.0, 1e16, lo_open=True, unit="Pa"), OPTIONAL),
         "kt_kn": (_number(0.0), OPTIONAL),
         "tolerance": (_number(0.0, 1.0), 0.2),
         "tensile_strength": (_number(0.0, allow_inf=True), math.inf),
@@ -148,12 +156,12 @@ SCHEMA = {
     },
     "install": {
         "strategy": (_choice("A", "B", "static", "auto"), "A"),
-        "loading_time": (_positive, 1e-3),
-        "relax_time": (_number(0.0), 9e-3),
+        "loading_time": (_number(0.0, 1e3, lo_open=True, unit="s"), 1e-3),
+        "relax_time": (_number(0.0, 1e3, unit="s"), 9e-3),
         "rve_factor": (_number(0.5, 50.0), 4.0),
         "accuracy": (_number(0.0, 1.0, lo_open=True), 0.005),
         "calibrate": (_boolean, True),
-        "dt_safety": (_positive, 0.5),
+        "dt_safety": (_number(0.0, 100.0, lo_open=True), 0.5),
         "allow_unstable": (_boolean, False),
     },
     "output": {
@@ -204,6 +212,12 @@ def load_scene(source):
     return _validate(raw, path)
 
 
+def shown(key):
+    """A key as written in a message: bare if it is a plain name, else quoted (control characters escaped)."""
+    key = str(key)
+    return key if key.replace("_", "").replace("-", "").isalnum() and key.isascii() else repr(key)
+
+
 def closest(word, valid):
     """``"; did you mean 'x'?"`` for the valid name nearest to a misspelt one ("" if none is near)."""
     near = difflib.get_close_matches(str(word), list(valid), n=1, cutoff=0.6)
@@ -215,11 +229,12 @@ def _validate(raw, path):
     unknown = set(raw) - set(SCHEMA) - {"name"}
     if unknown:
         bad = sorted(unknown)[0]
-        raise SceneError(f"{bad}: unknown section or key{closest(bad, ['name', *SCHEMA])} (known: name, "
+        raise SceneError(f"{shown(bad)}: unknown section or key{closest(bad, ['name', *SCHEMA])} (known: name, "
                          f"{', '.join(SCHEMA)})")
     name = raw.get("name", path.stem if path else "scene")
     scene["name"] = _string("name", name)
-    if any(c in scene["name"] for c in "/\\") or scene["name"] in (".", ".."):
+    if (any(c in scene["name"] for c in "/\\") or scene["name"] in (".", "..")
+            or not scene["name"].isprintable()):
         raise SceneError(f"name: expected a plain name (it names the output folder), got {name!r}")
     for section, keys in SCHEMA.items():
         table = raw.get(section, {})
@@ -230,7 +245,7 @@ def _validate(raw, path):
         extra = set(table) - set(keys)
         if extra:
             bad = sorted(extra)[0]
-            raise SceneError(f"{section}.{bad}: unknown key{closest(bad, keys)} (known: {', '.join(keys)})")
+            raise SceneError(f"{section}.{shown(bad)}: unknown key{closest(bad, keys)} (known: {', '.join(keys)})")
         out = {}
         for key, (check, default) in keys.items():
             full = f"{section}.{key}"
@@ -263,6 +278,8 @@ def _cross_checks(scene):
                          "or farfield.points")
     if vs["kind"] == "uniform" and vs["sxx"] == vs["syy"] == vs["sxy"] == 0.0:
         raise SceneError("virgin_stress: kind 'uniform' needs a non-zero tensor (sxx, syy, sxy in Pa)")
+    if dom["polygon"] is not None:
+        dom["polygon"], dom["holes"] = _domain_polygons(dom["polygon"], dom["holes"])
     c = scene["contact"]
     if (c["kn"] is None) != (c["kt_kn"] is None) and not scene["install"]["calibrate"]:
         raise SceneError("contact.kn, contact.kt_kn: give both, or set install.calibrate = true")
@@ -274,6 +291,24 @@ def _cross_checks(scene):
                 if not p.is_file():
                     raise SceneError(f"farfield.{key}: file not found: {p}")
                 ff[key] = str(p)
+
+
+def _domain_polygons(polygon, holes):
+    """The domain validated and oriented (outer CCW, holes CW; repeated vertices dropped).
+
+    Raises SceneError naming ``domain.polygon`` or ``domain.holes[k]``: open or
+    degenerate, self-intersecting, crossing, a hole outside.
+    """
+    import re
+
+    from dem.packing import prepare_loops
+
+    names = ["domain.polygon"] + [f"domain.holes[{k}]" for k in range(len(holes))]
+    try:
+        loops = prepare_loops([polygon, *holes])
+    except ValueError as e:
+        raise SceneError(re.sub(r"loops\[(\d+)\]", lambda m: names[int(m.group(1))], str(e))) from None
+    return loops[0], loops[1:]
 
 
 def domain_loops(scene):

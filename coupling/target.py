@@ -23,7 +23,7 @@ import numpy as np
 from fem import FarField, PointStress, tunnel_mesh
 from fem.farfield import G
 
-from .scene import SceneError, closest
+from .scene import SceneError, closest, shown
 
 
 @dataclass
@@ -134,7 +134,7 @@ def _tunnel(table, path):
     allowed = [p for p in inspect.signature(tunnel_mesh).parameters if p != "path"]
     unknown = sorted(set(table) - set(allowed))
     if unknown:
-        raise SceneError(f"farfield.tunnel.{unknown[0]}: unknown key{closest(unknown[0], allowed)} "
+        raise SceneError(f"farfield.tunnel.{shown(unknown[0])}: unknown key{closest(unknown[0], allowed)} "
                          f"(expected one of {', '.join(allowed)})")
     try:
         return tunnel_mesh(path, **table)
