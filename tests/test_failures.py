@@ -7,7 +7,6 @@ import json
 import subprocess
 import sys
 
-import pytest
 
 BASE = """
 name = "{name}"
