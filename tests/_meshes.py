@@ -3,7 +3,7 @@ import gmsh
 
 
 def _start():
-    gmsh.initialize()
+    gmsh.initialize(interruptible=False)   # keep Python's Ctrl-C handler (gmsh would set SIG_DFL)
     gmsh.option.setNumber("General.Terminal", 0)
     gmsh.model.add("test")
 

@@ -237,9 +237,11 @@ def test_a_signal_during_a_run_stops_it_with_a_message_and_leaves_nothing(tmp_pa
     scene.write_text(SMALL_RUN.format(nu=0.19).replace("mean_radius = 0.0406", "mean_radius = 0.01"))
     out = tmp_path / "out"
     # a shell's background job inherits SIGINT ignored, and Python then keeps it so: restore the default
-    p = subprocess.Popen([sys.executable, "-m", "coupling", "run", str(scene), "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    # (in the child itself: preexec_fn may deadlock a fork of this process, which runs numba's threads)
+    src = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+           f"sys.argv = ['insitu', 'run', {str(scene)!r}, '--out', {str(out)!r}]; "
+           "runpy.run_module('coupling', run_name='__main__')")
+    p = subprocess.Popen([sys.executable, "-c", src], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     first = p.stderr.readline()               # the target stage done: the packing of ~11 000 discs begins
     assert first.startswith("target"), first
     time.sleep(1.0)

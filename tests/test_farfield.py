@@ -211,7 +211,7 @@ def test_locator_refuses_points_outside():
 
 def _gmsh_file(path, build):
     import gmsh
-    gmsh.initialize()
+    gmsh.initialize(interruptible=False)   # keep Python's Ctrl-C handler (gmsh would set SIG_DFL)
     gmsh.option.setNumber("General.Terminal", 0)
     try:
         build(gmsh)

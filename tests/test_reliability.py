@@ -10,7 +10,6 @@ import hashlib
 import json
 import os
 import random
-import resource
 import signal
 import subprocess
 import sys
@@ -51,6 +50,17 @@ def insitu(*args, **kw):
     return subprocess.run([sys.executable, "-m", "coupling", *args], capture_output=True, text=True, **kw)
 
 
+def command(*args, setup=""):
+    """``python -c`` running ``insitu ARGS`` after ``setup`` in the child itself (no preexec_fn: the
+    test process has numba's threads, and a fork between threads may deadlock before exec).
+
+    The child restores Python's Ctrl-C handler: a shell's background job inherits SIGINT ignored.
+    """
+    code = ("import runpy, signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "
+            f"{setup}; sys.argv = ['insitu', *{list(args)!r}]; runpy.run_module('coupling', run_name='__main__')")
+    return [sys.executable, "-c", code]
+
+
 def one_message(err):
     """The last stderr line, after asserting it is the only message (progress lines aside) and no traceback."""
     assert "Traceback" not in err, err
@@ -65,14 +75,15 @@ def digest(folder):
 
 
 # ----------------------------------------------------------------- corrupt inputs
-MSH_SCENE = """
-name = "mesh"
+FARFIELD_ROCK = """
 [material]
 E = 1e10
 nu = 0.2
 density = 2600.0
 [virgin_stress]
 kind = "farfield"
+"""
+MSH_SCENE = FARFIELD_ROCK + """
 [farfield]
 mesh = "{mesh}"
 [particles]
@@ -111,14 +122,19 @@ def test_a_mesh_without_triangles_is_refused_naming_the_file(tmp_path):
     assert "lines.msh" in line and "triangle" in line, line
 
 
-POINTS_SCENE = """
-name = "points"
-[material]
-E = 1e10
-nu = 0.2
-density = 2600.0
-[virgin_stress]
-kind = "farfield"
+def test_a_mesh_without_the_dem_group_is_refused_naming_file_and_group(tmp_path):
+    from fem import tunnel_mesh
+    tunnel_mesh(tmp_path / "tunnel.msh", width=30.0, height=30.0, depth=15.0, radius=1.0, ring=0.6)
+    scene = tmp_path / "scene.toml"
+    text = MSH_SCENE.format(mesh="tunnel.msh").replace('mesh = "tunnel.msh"', 'mesh = "tunnel.msh"\ndem_group = "zone"')
+    scene.write_text(text)
+    p = insitu("check", str(scene))
+    assert p.returncode == 2
+    line = one_message(p.stderr)
+    assert "tunnel.msh" in line and "'zone'" in line, line
+
+
+POINTS_SCENE = FARFIELD_ROCK + """
 [farfield]
 points = "stress.csv"
 [domain]
@@ -243,7 +259,6 @@ def test_a_scene_beyond_the_machine_memory_is_refused_with_the_estimate(tmp_path
     preflight(sc, domain_loops(sc), available=need * 2)          # the same scene fits a larger machine
     for args in (("check", str(scene)), ("check", "--quick", str(scene)), ("pack", str(scene)),
                  ("run", str(scene), "--out", str(tmp_path / "out"))):
-        t0 = time.perf_counter()
         p = insitu(*args)
         assert p.returncode == 2, (args, p.stderr)
         line = one_message(p.stderr)
@@ -308,9 +323,8 @@ def test_runs_killed_at_random_moments_leave_previous_or_new_results(tmp_path):
         new = 2 if current == 1 else 1
         sig = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)[k % 3]
         before = digest(out)
-        p = subprocess.Popen([sys.executable, "-m", "coupling", "run", str(refs[new]["scene"]), "--out", str(out)],
-                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+        p = subprocess.Popen(command("run", str(refs[new]["scene"]), "--out", str(out)),
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
         time.sleep(rng.uniform(0.3, 1.1) * refs[new]["seconds"])
         p.send_signal(sig)
         _, err = p.communicate(timeout=120)
@@ -328,13 +342,15 @@ def test_runs_killed_at_random_moments_leave_previous_or_new_results(tmp_path):
     assert [q.name for q in tmp_path.iterdir() if q.name.startswith(".")] == []
 
 
-def test_a_signal_at_the_swap_itself_leaves_one_complete_folder(tmp_path, monkeypatch):
+def test_a_signal_at_the_swap_itself_leaves_one_complete_folder(tmp_path, monkeypatch, request):
     """Where the system cannot exchange two folders atomically: SIGINT between the two renames waits."""
     from coupling import output
     target = tmp_path / "out"
     with output.output_folder(target) as stage:
         (stage / "a.txt").write_text("previous")
     monkeypatch.setattr(output, "_exchange", lambda a, b: False)
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)   # whatever earlier tests left
+    request.addfinalizer(lambda: signal.signal(signal.SIGINT, previous))
     real_rename = os.rename
     seen = {}
 
@@ -374,11 +390,10 @@ def test_a_full_disk_is_reported_and_the_previous_results_stay(tmp_path):
     assert insitu("run", str(scene), "--out", str(out)).returncode == 0       # also warms numba's cache
     before = digest(out)
     scene.write_text(SCENE.format(seed=2))
-
-    def limited():
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)      # a failed write, not a killed process
-        resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))
-    p = insitu("run", str(scene), "--out", str(out), preexec_fn=limited)
+    # SIGXFSZ ignored: a failed write (EFBIG), not a killed process
+    limited = ("import resource; signal.signal(signal.SIGXFSZ, signal.SIG_IGN); "
+               "resource.setrlimit(resource.RLIMIT_FSIZE, (20_000, 20_000))")
+    p = subprocess.run(command("run", str(scene), "--out", str(out), setup=limited), capture_output=True, text=True)
     assert p.returncode == 2, p.stderr
     line = one_message(p.stderr)
     assert str(out) in line and "cannot write the results" in line, line
