@@ -1,5 +1,23 @@
 """Small scenes shared by the tests (sized to run in seconds)."""
 
+#: the paper's rock and virgin stress on a 2 m square of ~630 discs, as scene text (``{nu}`` to fill in;
+#: [particles] comes last, so keys may be appended to it)
+SMALL_RUN = """
+name = "small"
+[material]
+E = 16.5e9
+nu = {nu}
+density = 2600.0
+[virgin_stress]
+kind = "uniform"
+sxx = -1.33e6
+syy = -6.0e6
+[domain]
+polygon = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
+[particles]
+mean_radius = 0.0406
+"""
+
 
 def small_tunnel(core="dem", seed=1):
     """A 1 m tunnel at 20 m depth, its DEM zone the disc of radius 1.6 m (core included) or the ring.

@@ -5,6 +5,8 @@ import sys
 
 import pytest
 
+from _scenes import SMALL_RUN
+
 
 def insitu(*args):
     return subprocess.run([sys.executable, "-m", "coupling", *args], capture_output=True, text=True)
@@ -80,21 +82,6 @@ def test_bench_packing_prints_json():
     assert row["bench"] == "packing" and 1800 <= row["particles"] <= 2200
 
 
-SMALL_RUN = """
-name = "small"
-[material]
-E = 16.5e9
-nu = {nu}
-density = 2600.0
-[virgin_stress]
-kind = "uniform"
-sxx = -1.33e6
-syy = -6.0e6
-[domain]
-polygon = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
-[particles]
-mean_radius = 0.0406
-"""
 
 
 def test_run_exit_status_and_report(tmp_path):

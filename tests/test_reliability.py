@@ -21,21 +21,9 @@ import pytest
 import dem
 from dem.lattice import jittered_polydisperse
 
-SCENE = """
-name = "small"
-[material]
-E = 16.5e9
-nu = 0.19
-density = 2600.0
-[virgin_stress]
-kind = "uniform"
-sxx = -1.33e6
-syy = -6.0e6
-[domain]
-polygon = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
-[particles]
-mean_radius = 0.0406
-seed = {seed}
+from _scenes import SMALL_RUN
+
+SCENE = SMALL_RUN.format(nu=0.19) + """seed = {seed}
 [install]
 strategy = "A"
 calibrate = false
