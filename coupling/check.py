@@ -121,7 +121,8 @@ def check_scene(source, sample=True):
     target = build_target(scene)
     area = domain_area(target.loops)
     s_in = scene["install"]
-    n, memory = preflight(scene, target.loops)
+    available = available_memory()
+    n, memory = preflight(scene, target.loops, available)
     n = int(round(n))
     kn, kt_kn = first_parameters(scene)
     given = scene["contact"]["kn"] is not None and scene["contact"]["kt_kn"] is not None
@@ -129,7 +130,7 @@ def check_scene(source, sample=True):
     out = {
         "name": scene["name"], "target": target.description, "zone_area": float(area), "particles": n,
         "contact": {"kn": kn, "kt_kn": kt_kn, "source": "scene" if given else "relations (first guess)"},
-        "memory_bytes": int(memory), "memory_available_bytes": int(available_memory()),
+        "memory_bytes": int(memory), "memory_available_bytes": int(available),
         "calibrate": bool(s_in["calibrate"]), "strategy": strategy, "warnings": warnings,
         "dt": None, "steps": None, "seconds": None,
     }

@@ -140,12 +140,13 @@ def _remove_abandoned(target):
 
 
 def _alive(pid):
+    """True unless no process has this pid (another user's process counts as alive)."""
     try:
         os.kill(pid, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
-        return True
+        pass
     return True
 
 

@@ -30,6 +30,8 @@ _MODEL = "insitu_tunnel"
 
 #: the shortest length a tunnel scene may have [m]; gmsh's geometry tolerance is ~1e-8 of the block
 MIN_LENGTH = 1e-4
+#: the largest coordinate or length [m], beyond the Earth's radius: a unit slip
+MAX_LENGTH = 1e7
 
 
 def tunnel_mesh(path, *, width=60.0, height=60.0, depth=30.0, shape="circle", radius=3.0,
@@ -116,9 +118,9 @@ def tunnel_mesh(path, *, width=60.0, height=60.0, depth=30.0, shape="circle", ra
             zone_curves = curves["interface"] + (curves["tunnel_boundary"] if p["core"] == "continuum" else [])
             _set_size_field(surfaces["dem"], zone_curves, p)
             gmsh.model.mesh.generate(2)
+        except ValueError:
+            raise
         except Exception as e:            # gmsh raises bare Exceptions; a geometry it cannot build is bad input
-            if isinstance(e, ValueError):
-                raise
             raise ValueError(f"gmsh could not build this tunnel geometry ({e})") from None
         gmsh.write(str(path))
     return path
@@ -144,8 +146,8 @@ def _finite(name, value):
         raise ValueError(f"{name} must be a finite number [m], got {value!r}") from None
     if not math.isfinite(v):
         raise ValueError(f"{name} must be a finite number [m], got {value!r}")
-    if abs(v) > 1e7:
-        raise ValueError(f"{name} must lie within +-1e7 m (a unit slip?), got {value!r}")
+    if abs(v) > MAX_LENGTH:
+        raise ValueError(f"{name} must lie within +-{MAX_LENGTH:g} m (a unit slip?), got {value!r}")
     return v
 
 

@@ -168,8 +168,8 @@ def _bonded(n=300, seed=2):
     return a
 
 
-def _inject(monkeypatch, at_call, where, index):
-    """Make the kernels put a NaN into ``where[index]`` half-way through their ``at_call``-th chunk."""
+def _inject(monkeypatch, s, at_call, where, index):
+    """Make the kernels put a NaN into ``s.a.<where>[index]`` half-way through their ``at_call``-th chunk."""
     from dem import kernels, solver
     real = kernels.run_steps
     calls = {"n": 0, "step": None}
@@ -183,14 +183,12 @@ def _inject(monkeypatch, at_call, where, index):
         if done < half:                      # stopped for a neighbour rebuild: inject on the next call
             calls["n"] -= 1
             return done
-        target = getattr(state["solver"].a, where)
-        target[index] = np.nan
-        calls["step"] = state["solver"].steps + done
+        getattr(s.a, where)[index] = np.nan
+        calls["step"] = s.steps + done
         return done + real(nsteps - half, *args)
 
-    state = {}
     monkeypatch.setattr(solver.kernels, "run_steps", run_steps)
-    return state, calls
+    return calls
 
 
 @pytest.mark.parametrize("where, index, words", [
@@ -200,8 +198,7 @@ def _inject(monkeypatch, at_call, where, index):
 def test_a_nan_anywhere_stops_the_run_within_one_monitor_interval(monkeypatch, where, index, words):
     a = _bonded()
     s = dem.ExplicitSolver(a, dem.ContactLaw(1e10, 2e9), dem.Damping(0.1, 0.1, 0.1, 0.1))
-    state, calls = _inject(monkeypatch, 3, where, index)
-    state["solver"] = s
+    calls = _inject(monkeypatch, s, 3, where, index)
     with pytest.raises(dem.InstabilityError) as e:
         s.run(2000, monitor_every=100)
     assert calls["step"] is not None
