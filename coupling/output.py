@@ -1,19 +1,9 @@
-"""Writing results: an output folder replaced whole, JSON, VTK (ParaView) and PNG plots.
+"""Writing results: JSON, the packing's VTP (ParaView) and its PNG plots.
 
-Every command writes its files into a staging folder next to the target and
-swaps it into place at the end, so the target holds either the previous
-complete results or the new complete results, never a mixture.
+The folder they go into is :mod:`coupling.folder`'s staging folder.
 """
-import ctypes
-import errno
 import json
 import math
-import os
-import shutil
-import signal
-import sys
-import tempfile
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -21,142 +11,14 @@ import numpy as np
 from fem.vtkfile import to_bytes
 
 
-class OutputError(OSError):
-    """The output folder cannot be written (permissions, full disk)."""
-
-
-@contextmanager
-def output_folder(target):
-    """Stage files in a fresh folder; on success it replaces ``target`` whole.
-
-    The swap is one ``renameat2(RENAME_EXCHANGE)`` where the system has it
-    (Linux: atomic even under SIGKILL), else two renames with SIGINT and
-    SIGTERM held back between them;
-    staging folders that a killed run left behind are removed on the next
-    run's entry.
-
-    Yields
-    ------
-    Path
-        The staging folder to write into. On an exception the staging folder
-        is removed and ``target`` is left as it was.
-
-    Raises
-    ------
-    OutputError
-        The folder's parent cannot be created or written (permissions, full disk).
-    """
-    target = Path(target).resolve()
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        _remove_abandoned(target)
-        stage = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-{os.getpid()}-", dir=target.parent))
-    except OSError as e:
-        raise OutputError(f"{target}: cannot create the output folder ({e.strerror or e})") from None
-    try:
-        yield stage
-        _swap_in(stage, target)
-    except OSError as e:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise OutputError(f"{target}: cannot write the results ({e.strerror or e})") from None
-    except BaseException:
-        shutil.rmtree(stage, ignore_errors=True)
-        raise
-
-
-def _swap_in(stage, target):
-    """Put ``stage`` at ``target``; the previous ``target`` (if any) is then deleted."""
-    if not target.exists():
-        os.rename(stage, target)                 # atomic: target appears whole
-        return
-    if _exchange(stage, target):                 # atomic: target is old or new, at every instant
-        shutil.rmtree(stage, ignore_errors=True)  # stage now holds the previous results
-        return
-    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-{os.getpid()}-", dir=target.parent))
-    with _signals_held():
-        os.rename(target, old / "previous")
-        try:
-            os.rename(stage, target)
-        except OSError:
-            os.rename(old / "previous", target)  # put the previous results back
-            raise
-    shutil.rmtree(old, ignore_errors=True)
-
-
-@contextmanager
-def _signals_held():
-    """SIGINT and SIGTERM that arrive inside are delivered on leaving (main thread; else as they come)."""
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    pending = []
-    held = (signal.SIGINT, signal.SIGTERM)
-    before = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in held}
-    try:
-        yield
-    finally:
-        for s, handler in before.items():
-            signal.signal(s, handler)
-        for s in pending:
-            signal.raise_signal(s)
-
-
-def _exchange(a, b):
-    """Swap two paths atomically (Linux renameat2 RENAME_EXCHANGE); False where unsupported."""
-    fn = _renameat2()
-    if fn is None:
-        return False
-    at_fdcwd, rename_exchange = -100, 2
-    if fn(at_fdcwd, os.fsencode(str(a)), at_fdcwd, os.fsencode(str(b)), rename_exchange) == 0:
-        return True
-    err = ctypes.get_errno()
-    if err in (errno.ENOSYS, errno.EINVAL, errno.ENOTSUP):   # kernel or filesystem without it
-        return False
-    raise OSError(err, os.strerror(err), str(b))
-
-
-def _renameat2():
-    if not sys.platform.startswith("linux"):
-        return None
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        fn = libc.renameat2
-    except (OSError, AttributeError):
-        return None
-    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
-    fn.restype = ctypes.c_int
-    return fn
-
-
-def _remove_abandoned(target):
-    """Delete ``.<name>.new-<pid>-*`` / ``.old-`` folders whose run (pid) is no longer alive."""
-    for p in target.parent.glob(f".{target.name}.*-*-*"):
-        kind, _, rest = p.name[len(target.name) + 2:].partition("-")
-        pid = rest.split("-", 1)[0]
-        if kind in ("new", "old") and pid.isdigit() and p.is_dir() and not _alive(int(pid)):
-            shutil.rmtree(p, ignore_errors=True)
-
-
-def _alive(pid):
-    """True unless no process has this pid (another user's process counts as alive)."""
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        pass
-    return True
-
-
-def _jsonable(v):
+def jsonable(v):
+    """``v`` with numpy values as Python ones and non-finite floats as None (JSON has no NaN)."""
     if isinstance(v, dict):
-        return {str(k): _jsonable(x) for k, x in v.items()}
+        return {str(k): jsonable(x) for k, x in v.items()}
     if isinstance(v, (list, tuple)):
-        return [_jsonable(x) for x in v]
+        return [jsonable(x) for x in v]
     if isinstance(v, np.ndarray):
-        return _jsonable(v.tolist())
+        return jsonable(v.tolist())
     if isinstance(v, (np.integer,)):
         return int(v)
     if isinstance(v, (np.floating, float)):
@@ -169,7 +31,7 @@ def _jsonable(v):
 
 def write_json(path, data):
     """Write ``data`` as indented JSON (numpy values converted, non-finite -> null)."""
-    Path(path).write_text(json.dumps(_jsonable(data), indent=2) + "\n")
+    Path(path).write_text(json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
 
 
 def write_particles_vtp(path, x, r, **arrays):

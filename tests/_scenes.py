@@ -19,6 +19,17 @@ mean_radius = 0.0406
 """
 
 
+#: a static installation with fixed contact parameters (no calibration): appended to SMALL_RUN, a run of seconds
+STATIC = """
+[install]
+strategy = "static"
+calibrate = false
+[contact]
+kn = 12.5e9
+kt_kn = 0.24
+"""
+
+
 def small_tunnel(core="dem", seed=1):
     """A 1 m tunnel at 20 m depth, its DEM zone the disc of radius 1.6 m (core included) or the ring.
 

@@ -210,7 +210,7 @@ def test_paper_square_in_lammps_on_one_and_two_ranks(square_export, tmp_path):
 # --------------------------------------------------------- files and errors
 def test_export_writes_the_stress_free_packing_its_bonds_and_the_loading(square_export):
     out, meta = square_export
-    assert sorted(p.name for p in out.iterdir()) == sorted(meta["files"])
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == sorted(meta["files"])
     text = (out / "data.insitu").read_text().splitlines()
     n, nb = meta["n_particles"], meta["n_bonds"]
     assert f"{n} atoms" in text and f"{nb} bonds" in text

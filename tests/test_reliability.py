@@ -232,7 +232,7 @@ def test_a_nan_during_a_run_exits_4_naming_the_particle(tmp_path, monkeypatch, c
 
 # ----------------------------------------------------------------- resources
 def test_a_scene_beyond_the_machine_memory_is_refused_with_the_estimate(tmp_path):
-    from coupling.check import memory_estimate, preflight
+    from coupling.plan import memory_estimate, memory_needed
     from coupling.scene import SceneError, domain_loops, load_scene
     scene = tmp_path / "huge.toml"
     scene.write_text(SCENE.format(seed=1).replace("mean_radius = 0.0406", "mean_radius = 0.00002"))
@@ -240,8 +240,8 @@ def test_a_scene_beyond_the_machine_memory_is_refused_with_the_estimate(tmp_path
     n, need = memory_estimate(sc, 4.0)
     assert need > 100 * 2**30                   # ~1e10 discs: far beyond any machine running the tests
     with pytest.raises(SceneError, match="particles.mean_radius"):
-        preflight(sc, domain_loops(sc), available=need / 2)
-    preflight(sc, domain_loops(sc), available=need * 2)          # the same scene fits a larger machine
+        memory_needed(sc, domain_loops(sc), need / 2)
+    memory_needed(sc, domain_loops(sc), need * 2)          # the same scene fits a larger machine
     for args in (("check", str(scene)), ("check", "--quick", str(scene)), ("pack", str(scene)),
                  ("run", str(scene), "--out", str(tmp_path / "out"))):
         p = insitu(*args)
@@ -253,14 +253,15 @@ def test_a_scene_beyond_the_machine_memory_is_refused_with_the_estimate(tmp_path
 
 def test_memory_estimate_is_close_to_what_a_packing_takes():
     """The estimate's disc count against a real packing of the paper's square (the bytes follow from it)."""
-    from coupling.check import memory_estimate
+    from coupling.plan import memory_estimate
     from coupling.install import prepare_zone
+    from coupling.plan import plan_scene
     from coupling.scene import load_scene
     from coupling.target import build_target
     from pathlib import Path
     sc = load_scene(Path(__file__).parent.parent / "examples" / "paper_square.toml")
     n, _ = memory_estimate(sc, 25.0)
-    actual = len(prepare_zone(sc, build_target(sc)).r)
+    actual = len(prepare_zone(plan_scene(sc)).r)
     assert abs(n - actual) <= 0.10 * actual
 
 
@@ -329,7 +330,7 @@ def test_runs_killed_at_random_moments_leave_previous_or_new_results(tmp_path):
 
 def test_a_signal_at_the_swap_itself_leaves_one_complete_folder(tmp_path, monkeypatch, request):
     """Where the system cannot exchange two folders atomically: SIGINT between the two renames waits."""
-    from coupling import output
+    from coupling import folder as output
     target = tmp_path / "out"
     with output.output_folder(target) as stage:
         (stage / "a.txt").write_text("previous")
@@ -350,12 +351,12 @@ def test_a_signal_at_the_swap_itself_leaves_one_complete_folder(tmp_path, monkey
             (stage / "a.txt").write_text("new")
             (stage / "b.txt").write_text("new")
     assert seen["between"] is False                      # the window exists, and was held shut
-    assert sorted(p.name for p in target.iterdir()) == ["a.txt", "b.txt"]
+    assert sorted(p.name for p in target.iterdir()) == [".insitu-output.json", "a.txt", "b.txt"]
     assert (target / "a.txt").read_text() == "new"
 
 
 def test_the_swap_is_atomic_where_the_system_can_exchange(tmp_path):
-    from coupling import output
+    from coupling import folder as output
     if output._renameat2() is None:
         pytest.skip("no renameat2 here (not Linux): the two-rename swap is tested above")
     a, b = tmp_path / "a", tmp_path / "b"
