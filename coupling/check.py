@@ -7,17 +7,15 @@ radii and contact parameters (about 2 000 discs, a second); the times use
 the throughput measured on this machine (estimates, good to a factor of 2).
 """
 import math
-import os
 
 import numpy as np
 
 import dem
 from dem.geometry import domain_area
-from dem.packing import BYTES_PER_DISC, estimate_count, pack, prepare_loops, zone_inradius
+from dem.packing import pack, prepare_loops, zone_inradius
 
 from .install import RELAX_CAP
-from .scene import SceneError, load_scene
-from .target import build_target
+from .plan import plan_scene, size_text
 
 #: discs of the sample packing that measures the time step and the throughput
 SAMPLE_DISCS = 2000
@@ -31,8 +29,6 @@ RVE_DEPTHS_ENOUGH = 25.0
 SECONDS_PER_STATIC_DISC = 50e-6
 #: relaxation steps of a typical run in units of relax_time (quasi-static after 0.1-4 times relax_time measured)
 RELAX_TYPICAL = 1.0
-#: DEM state per disc in memory [bytes] (arrays of the assembly and its ~3 pairs, the solver's work arrays)
-DEM_BYTES_PER_DISC = 1200
 
 
 def _sample(scene, kn, kt_kn):
@@ -46,53 +42,6 @@ def _sample(scene, kn, kt_kn):
     dem.bond(a, c["tolerance"] * r.min())
     law = dem.ContactLaw(kn, kt_kn * kn)
     return a, law, dem.Damping(d["alpha"], d["alpha"], d["xi"], d["xi"])
-
-
-def available_memory():
-    """Memory this machine can give a run now [bytes] (MemAvailable; the free pages where unknown)."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return 8 * 2**30
-
-
-def memory_estimate(scene, area):
-    """(discs, bytes) a run of the scene needs at its peak, from the zone's area [m^2]."""
-    p = scene["particles"]
-    n = float(estimate_count(area, p["mean_radius"], p["cv"]))
-    return n, n * max(BYTES_PER_DISC, DEM_BYTES_PER_DISC)
-
-
-def preflight(scene, loops, available=None):
-    """Refuse a scene that needs more memory than the machine has, before anything is allocated.
-
-    ``loops``: the DEM zone [outer, holes...] [m]; ``available`` [bytes] (default: this machine's).
-
-    Raises
-    ------
-    SceneError
-        Naming ``particles.mean_radius``, the estimate and what is available.
-    """
-    n, need = memory_estimate(scene, domain_area(loops))
-    have = available_memory() if available is None else available
-    if need > have:
-        r = scene["particles"]["mean_radius"]
-        fit = r * math.sqrt(need / have)
-        raise SceneError(f"particles.mean_radius: {r:g} m gives about {n:.3g} discs, which need about "
-                         f"{_size(need)} of memory; this machine has {_size(have)} available: use a mean radius "
-                         f"of at least {fit:.3g} m (or a smaller zone, or a larger machine: README 'Larger models')")
-    return n, need
-
-
-def _size(b):
-    return f"{b / 2**30:.3g} GB" if b >= 2**30 else f"{b / 2**20:.3g} MB"
 
 
 def check_scene(source, sample=True):
@@ -114,24 +63,16 @@ def check_scene(source, sample=True):
     SceneError, ValueError
         As ``insitu run`` would, before any work.
     """
-    from .run import choose_strategy, first_parameters
-
-    scene = load_scene(source)
-    strategy, _ = choose_strategy(scene)
-    target = build_target(scene)
-    area = domain_area(target.loops)
+    plan = plan_scene(source)
+    scene, target, strategy = plan.scene, plan.target, plan.strategy
     s_in = scene["install"]
-    available = available_memory()
-    n, memory = preflight(scene, target.loops, available)
-    n = int(round(n))
-    kn, kt_kn = first_parameters(scene)
-    given = scene["contact"]["kn"] is not None and scene["contact"]["kt_kn"] is not None
-    warnings = _needs(scene, target, n)
+    n = int(round(plan.n_discs))
+    kn, kt_kn = plan.kn, plan.kt_kn
     out = {
-        "name": scene["name"], "target": target.description, "zone_area": float(area), "particles": n,
-        "contact": {"kn": kn, "kt_kn": kt_kn, "source": "scene" if given else "relations (first guess)"},
-        "memory_bytes": int(memory), "memory_available_bytes": int(available),
-        "calibrate": bool(s_in["calibrate"]), "strategy": strategy, "warnings": warnings,
+        "name": scene["name"], "target": target.description, "zone_area": float(domain_area(target.loops)),
+        "particles": n, "contact": {"kn": kn, "kt_kn": kt_kn, "source": plan.contact_source},
+        "memory_bytes": int(plan.memory_bytes), "memory_available_bytes": int(plan.memory_available),
+        "calibrate": bool(s_in["calibrate"]), "strategy": strategy, "warnings": _needs(scene, target, n),
         "dt": None, "steps": None, "seconds": None,
     }
     if not sample:
@@ -184,7 +125,7 @@ def format_check(c):
         f"target     {c['target']}",
         f"DEM zone   {c['zone_area']:.4g} m2, about {c['particles']} particles",
         f"contact    kn = {c['contact']['kn']:.4g} Pa, kt/kn = {c['contact']['kt_kn']:.4f} ({c['contact']['source']})",
-        f"memory     about {_size(c['memory_bytes'])} at the packing's peak ({_size(c['memory_available_bytes'])} "
+        f"memory     about {size_text(c['memory_bytes'])} at the packing's peak ({size_text(c['memory_available_bytes'])} "
         f"available)",
     ]
     if s is None:

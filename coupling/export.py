@@ -7,14 +7,13 @@ files into ``<out>/lammps`` from its own (explicit) run.
 """
 from pathlib import Path
 
-from .check import preflight
+from .folder import output_folder
 from .install import prepare_zone
 from .lammps_export import export
-from .output import output_folder
+from .plan import plan_scene, relations
 from .progress import Progress
-from .run import _calibrate, _central_particle, relations
-from .scene import load_scene
-from .target import build_target
+from .run import calibrate, central_particle
+from .scene import input_files, load_scene
 
 
 def export_lammps(source, out, progress=True):
@@ -25,7 +24,7 @@ def export_lammps(source, out, progress=True):
     source : path or dict
         The scene.
     out : path
-        Folder, replaced whole when complete.
+        Folder, replaced whole when complete (an insitu output, or new).
     progress : bool
         Progress bars on stderr.
 
@@ -35,21 +34,18 @@ def export_lammps(source, out, progress=True):
         The content of ``insitu_lammps.json``.
     """
     scene = load_scene(source)
-    strategy = scene["install"]["strategy"]
-    tuned = {**scene, "install": dict(scene["install"], strategy="static")}
-    bar = Progress("target", enabled=progress)
-    target = build_target(tuned)
-    preflight(tuned, target.loops)
-    bar.done(target.kind)
-    bar = Progress("pack", enabled=progress)
-    zone = prepare_zone(tuned, target)
-    bar.done(f"{len(zone.r)} discs")
-    result, _, iterations, _ = _calibrate(tuned, target, zone, [_central_particle(zone)], progress)
-    last = iterations[-1]
-    bar = Progress("export", enabled=progress)
-    with output_folder(Path(out)) as stage:
-        meta = export(stage, zone, last["kn"], last["kt_kn"], scene, target, result, relations(),
-                      strategy=strategy)
+    with output_folder(Path(out), protect=input_files(scene), command="export lammps") as stage:
+        bar = Progress("target", enabled=progress)
+        plan = plan_scene(scene, strategy="static")          # tuned on the static equilibrium
+        bar.done(plan.target.kind)
+        bar = Progress("pack", enabled=progress)
+        zone = prepare_zone(plan)
+        bar.done(f"{len(zone.r)} discs")
+        result, _, iterations, _ = calibrate(plan, zone, [central_particle(zone)], progress)
+        last = iterations[-1]
+        bar = Progress("export", enabled=progress)
+        meta = export(stage, zone, last["kn"], last["kt_kn"], scene, plan.target, result, relations(),
+                      strategy=scene["install"]["strategy"])
     bar.done(f"{meta['n_particles']} discs, {meta['n_bonds']} bonds, Kr {meta['mapping']['Kr']:.4g}, "
              f"Ks {meta['mapping']['Ks']:.4g}")
     return meta

@@ -21,7 +21,6 @@ from dem.packing_quality import packing_statistics
 
 from . import handover
 from .calibration import frob
-from .inverse import displacement_map, free_loops
 
 #: quasi-static: the mean unbalanced force of the free particles below this fraction of the mean pair force
 RELAX_RATIO = 1e-4
@@ -74,18 +73,30 @@ class Zone:
     free_surface: np.ndarray = None
 
 
-def prepare_zone(scene, target):
-    """Inverse displacement, packing of A', target positions (steps 1-3 of the procedure)."""
+def prepare_zone(plan):
+    """Packing of the stress-free shape A' and the target positions (steps 1-3 of the procedure).
+
+    Parameters
+    ----------
+    plan : coupling.plan.Plan
+        The checked scene with its target, inverse displacement and stress-free loops.
+    """
     import time
 
+    from dem.packing import BYTES_PER_DISC
+
+    scene, target, dmap, free = plan.scene, plan.target, plan.dmap, plan.free
     m, p, c = scene["material"], scene["particles"], scene["contact"]
     loops = target.loops
-    x0 = scene["domain"]["fixed_point"]
     r0 = p["mean_radius"]
-    dmap = displacement_map(target, loops, m["E"], m["nu"], x0, size=_integration_size(loops, r0))
-    free = free_loops(dmap, loops, spacing=4.0 * r0)
     t0 = time.perf_counter()
-    x_free, r = pack(free, r0, p["cv"], seed=p["seed"])
+    try:
+        x_free, r = pack(free, r0, p["cv"], seed=p["seed"], max_discs=plan.memory_available / BYTES_PER_DISC)
+    except ValueError as e:
+        from .plan import scene_names
+        from .scene import SceneError
+
+        raise SceneError(scene_names(str(e))) from None
     seconds = time.perf_counter() - t0
     solid = np.pi * np.sum(r**2)
     porosity = 1.0 - solid / domain_area(free)
@@ -99,12 +110,6 @@ def prepare_zone(scene, target):
         boundary &= ~free_surface
     return Zone(loops, free, x_free, r, x_target, boundary, m["density"] / (1.0 - porosity), target.gravity,
                 porosity, dmap, seconds, free_surface)
-
-
-def _integration_size(loops, r0):
-    """Edge length of the strain-integration mesh: ~40 elements across the zone, not below 5 r0."""
-    span = np.ptp(np.vstack(loops), axis=0).max()
-    return max(span / 40.0, 5.0 * r0)
 
 
 @dataclass
@@ -124,6 +129,7 @@ class Installed:
     seconds: float = 0.0         # wall time of the run [s] (set by the caller that times it)
     loaded: dict = None          # the state at the end of loading: x, velocity, micro, averaged
     forces: tuple = None         # (pi, pj, force on pi from pj [N/m]) of the final state
+    n_overloaded: int = 0        # bonds of a static state beyond the strengths (they would break)
 
 
 def make_assembly(zone, kn, kt_kn, scene):
@@ -236,7 +242,18 @@ def install_static(zone, kn, kt_kn, scene, progress=None, lever="contact"):
         progress(1.0)
     quasi = sol.residual <= 1e-6
     return Installed(a, None, micro, averaged, r_rve, 0, None, quasi, float(sol.residual), {},
-                     forces=(pi, pj, force))
+                     forces=(pi, pj, force), n_overloaded=overloaded(a.x, pi, pj, force, law))
+
+
+def overloaded(x, pi, pj, force, law):
+    """Number of bonds whose force exceeds the law's strengths (normal tension or shear magnitude)."""
+    if math.isinf(law.tensile_strength) and math.isinf(law.shear_strength):
+        return 0
+    d = x[pj] - x[pi]
+    n = d / np.linalg.norm(d, axis=1)[:, None]
+    fn = np.einsum("ij,ij->i", force, n)                  # on i from j along i -> j: tension positive
+    ft = force[:, 1] * n[:, 0] - force[:, 0] * n[:, 1]
+    return int(np.count_nonzero((fn > law.tensile_strength) | (np.abs(ft) > law.shear_strength)))
 
 
 def state_statistics(micro, averaged, target):

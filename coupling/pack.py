@@ -1,5 +1,4 @@
 """``insitu pack``: pack a scene's domain as given and report the packing's quality."""
-import re
 import time
 from pathlib import Path
 
@@ -9,9 +8,10 @@ from dem.neighbours import pairs_within_gap
 from dem.packing import pack
 from dem.packing_quality import packing_statistics
 
-from .output import (output_folder, plot_contact_directions, plot_radius_histogram, write_json,
-                     write_particles_vtp)
-from .scene import domain_loops
+from .folder import output_folder
+from .output import plot_contact_directions, plot_radius_histogram, write_json, write_particles_vtp
+from .plan import scene_names
+from .scene import SceneError, domain_loops, input_files
 
 
 def pack_scene(scene, out):
@@ -29,23 +29,27 @@ def pack_scene(scene, out):
     dict
         The content of packing.json.
     """
-    from .check import preflight
+    from dem.packing import BYTES_PER_DISC
+    from dem.resources import available_memory
+
+    from .plan import memory_needed
 
     loops = domain_loops(scene)
-    preflight(scene, loops)
-    p = scene["particles"]
-    t0 = time.perf_counter()
-    try:
-        x, r = pack(loops, p["mean_radius"], p["cv"], seed=p["seed"])
-    except ValueError as e:
-        raise ValueError(scene_names(str(e))) from None
-    seconds = time.perf_counter() - t0
-    tol = scene["contact"]["tolerance"]
-    stats = packing_statistics(x, r, loops, tolerance_fraction=tol)
-    stats["seconds"] = seconds
-    stats["warnings"] = quality_warnings(stats, p["cv"])
-    pi, pj, _ = pairs_within_gap(x, r, tol * r.min())
-    with output_folder(out) as stage:
+    with output_folder(out, protect=input_files(scene), command="pack") as stage:
+        have = available_memory()
+        memory_needed(scene, loops, have)
+        p = scene["particles"]
+        t0 = time.perf_counter()
+        try:
+            x, r = pack(loops, p["mean_radius"], p["cv"], seed=p["seed"], max_discs=have / BYTES_PER_DISC)
+        except ValueError as e:
+            raise SceneError(scene_names(str(e))) from None
+        seconds = time.perf_counter() - t0
+        tol = scene["contact"]["tolerance"]
+        stats = packing_statistics(x, r, loops, tolerance_fraction=tol)
+        stats["seconds"] = seconds
+        stats["warnings"] = quality_warnings(stats, p["cv"])
+        pi, pj, _ = pairs_within_gap(x, r, tol * r.min())
         write_json(stage / "packing.json", stats)
         write_particles_vtp(stage / "packing.vtp", x, r)
         plot_radius_histogram(stage / "radius_histogram.png", r, title=f"{scene['name']}: radii")
@@ -89,14 +93,6 @@ def quality_warnings(stats, cv):
         out.append(f"boundary not covered: a stretch of {stats['largest_uncovered_stretch']:.3g} m "
                    "has no disc within the bond tolerance")
     return out
-
-
-def scene_names(message):
-    """Name the scene's keys in a packing error: loops[0] -> domain.polygon, loops[k] -> domain.holes[k-1]."""
-    message = re.sub(r"loops\[(\d+)\]", lambda m: "domain.polygon" if m.group(1) == "0"
-                     else f"domain.holes[{int(m.group(1)) - 1}]", message)
-    message = re.sub(r"^mean_radius", "particles.mean_radius", message)
-    return re.sub(r"^cv:", "particles.cv:", message)
 
 
 def table1(stats, name):

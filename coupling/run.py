@@ -10,17 +10,19 @@ import dem
 from dem import stress as dstress
 
 from . import handover, plots, vtk
-from .calibration import Relations, frob, next_parameters
-from .check import preflight
+from .calibration import frob, next_parameters
+from .folder import output_folder
 from .install import install, packing_figures, prepare_zone, summary
-from .output import output_folder, write_json
+from .output import write_json
+from .plan import plan_scene, relations
 from .progress import Progress
-from .scene import load_scene
-from .target import build_target
+from .scene import input_files, load_scene
 
 SCHEMA = "insitu.report/1"
-#: most installation runs of the calibration
-MAX_ITERATIONS = 6
+#: most static tuning steps of the calibration before the scene's strategy runs
+MAX_TUNING = 6
+#: most runs of the scene's explicit strategy (A, B) in the calibration
+MAX_RUNS = 3
 #: the static tuning aims at this fraction of ``accuracy``, so that the explicit run that follows (its
 #: state differs from the static one by the geometric non-linearity, ~4e-4 on the paper's square) lands within
 TUNE_MARGIN = 0.5
@@ -28,28 +30,6 @@ TUNE_MARGIN = 0.5
 
 class RunFailed(RuntimeError):
     """The run stopped on a numerical instability (exit status 4)."""
-
-
-def relations():
-    """The shipped micro-parameter relations (dem/data/micro_relations.json)."""
-    from dem.calibrate import load_table
-
-    t = load_table()
-    return Relations(t["kt_kn"], t["E_over_kn"]["mean"], t["nu"]["mean"])
-
-
-def first_parameters(scene):
-    """(kn, kt/kn) of the scene, or the first guess from the relations."""
-    c, m = scene["contact"], scene["material"]
-    if c["kn"] is not None and c["kt_kn"] is not None:
-        return float(c["kn"]), float(c["kt_kn"])
-    from dem.calibrate import first_guess
-
-    try:
-        kn, kt_kn = first_guess(m["E"], m["nu"])
-    except ValueError as e:                          # the message names nu and the reachable band
-        raise ValueError(f"material.{e}") from None
-    return float(c["kn"] or kn), float(c["kt_kn"] if c["kt_kn"] is not None else kt_kn)
 
 
 def run_scene(source, out=None, progress=True):
@@ -72,19 +52,22 @@ def run_scene(source, out=None, progress=True):
     t_start = time.perf_counter()
     scene = load_scene(source)
     out = Path(out) if out is not None else Path("out") / scene["name"]
-    strategy, why = choose_strategy(scene)
-    scene = {**scene, "install": dict(scene["install"], strategy=strategy)}
-    s_in = scene["install"]
+    with output_folder(out, protect=input_files(scene), command="run") as stage:     # refused before any work
+        return _run(scene, stage, progress, t_start)
+
+
+def _run(scene, stage, progress, t_start):
     bar = Progress("target", enabled=progress)
-    target = build_target(scene)
-    preflight(scene, target.loops)          # more memory than the machine has: refused before packing
+    plan = plan_scene(scene)              # what check says: the same refusals, before packing
+    scene, target, why = plan.scene, plan.target, plan.strategy_reason
+    s_in = scene["install"]
     bar.done(target.kind + (f" (FE model of {target.farfield.n_nodes()} nodes)" if target.farfield else ""))
     bar = Progress("pack", enabled=progress)
-    zone = prepare_zone(scene, target)
+    zone = prepare_zone(plan)
     bar.done(f"{len(zone.r)} discs")
     t_cal = time.perf_counter()
-    track = [_central_particle(zone)]
-    result, stats, iterations, states = _calibrate(scene, target, zone, track, progress)
+    track = [central_particle(zone)]
+    result, stats, iterations, states = calibrate(plan, zone, track, progress)
     t_done = time.perf_counter()
     a = result.assembly
     n_broken = int(np.count_nonzero(a.state == dem.BROKEN))
@@ -118,31 +101,33 @@ def run_scene(source, out=None, progress=True):
         bar.done(f"{len(hand.node_ids)} FE nodes, {len(hand.particle_ids)} particles")
     t_out = time.perf_counter()
     bar = Progress("output", enabled=progress)
-    with output_folder(out) as stage:
-        _write(stage, scene, zone, result, stats, iterations, target, track[0], states)
-        if hand is not None:
-            handover.write(hand, stage)
-            vtk.interface(stage / "interface.vtp", hand)
-        if scene["output"]["lammps"]:
-            from .lammps_export import export
+    _write(stage, scene, zone, result, stats, iterations, target, track[0], states)
+    if hand is not None:
+        handover.write(hand, stage)
+        vtk.interface(stage / "interface.vtp", hand)
+    if scene["output"]["lammps"]:
+        from .lammps_export import export
 
-            (stage / "lammps").mkdir()
-            export(stage / "lammps", zone, last["kn"], last["kt_kn"], scene, target, result, relations())
-        report["timing"] = {"total_s": 0.0, "packing_s": zone.seconds, "calibration_s": t_done - t_cal,
-                            "install_s": float(result.seconds), "output_s": 0.0}
-        report["timing"]["output_s"] = time.perf_counter() - t_out
-        report["timing"]["total_s"] = time.perf_counter() - t_start
-        report["files"] = sorted([p.name for p in stage.iterdir()] + ["report.json"])
-        write_json(stage / "report.json", report)
+        (stage / "lammps").mkdir()
+        export(stage / "lammps", zone, last["kn"], last["kt_kn"], scene, target, result, relations())
+    report["timing"] = {"total_s": 0.0, "packing_s": zone.seconds, "calibration_s": t_done - t_cal,
+                        "install_s": float(result.seconds), "output_s": 0.0}
+    report["timing"]["output_s"] = time.perf_counter() - t_out
+    report["timing"]["total_s"] = time.perf_counter() - t_start
+    report["files"] = sorted([p.name for p in stage.iterdir() if not p.name.startswith(".")] + ["report.json"])
+    write_json(stage / "report.json", report)
     bar.done(f"{len(report['files'])} files")
     return report
 
 
-def _calibrate(scene, target, zone, track, progress):
+def calibrate(plan, zone, track, progress):
     """The installation runs: one, or the calibration's until within accuracy.
 
-    The calibration tunes on the static equilibrium (one sparse solve a step), then runs the scene's
-    strategy with the tuned parameters (and tunes on that run if it still misses).
+    The calibration tunes on the static equilibrium (one sparse solve a
+    step, at most :data:`MAX_TUNING`, aiming at :data:`TUNE_MARGIN` of the
+    accuracy), then runs the scene's strategy with the tuned parameters and
+    tunes on its runs while they miss (at most :data:`MAX_RUNS`). The last
+    run is always the scene's own strategy: the report's numbers come from it.
 
     Returns
     -------
@@ -150,33 +135,42 @@ def _calibrate(scene, target, zone, track, progress):
     iterations : list of dict (report.json's calibration.iterations)
     states : list of dict (the particles.pvd series)
     """
+    scene, strategy = plan.scene, plan.strategy
     s_in = scene["install"]
-    strategy = s_in["strategy"]
-    kn, kt_kn = first_parameters(scene)
+    kn, kt_kn = plan.kn, plan.kt_kn
     rel = relations() if s_in["calibrate"] else None
     iterations, history = [], []
     states = [{"x": zone.x_free, "r": zone.r, "boundary": zone.boundary, "stage": "initial (stress-free)"}]
-    method = "static" if s_in["calibrate"] else strategy
-    for k in range(MAX_ITERATIONS if s_in["calibrate"] else 1):
-        bar = Progress(f"install {k + 1}", enabled=progress)
+
+    def one(method):
+        k = len(iterations) + 1
+        bar = Progress(f"install {k}", enabled=progress)
         result = _install(zone, kn, kt_kn, scene, track, bar.update, method)
-        states += _states(zone, result, k + 1)
-        stats = summary(zone, result, target)
+        states.extend(_states(zone, result, k))
+        stats = summary(zone, result, plan.target)
         avg = [stats["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")]
         iterations.append({"kn": kn, "kt_kn": kt_kn, "sxx": avg[0], "syy": avg[1], "sxy": avg[2],
                            "relative_error": stats["relative_error"]["norm"], "steps": result.steps,
                            "method": method})
         bar.done(f"{method}, error {stats['relative_error']['norm']:.4f}")
-        if not s_in["calibrate"]:
-            break
-        tuning = method != strategy
-        if _within(stats, s_in["accuracy"] * (TUNE_MARGIN if tuning else 1.0)):
-            if not tuning:
-                break
-            method = strategy                   # tuned: the scene's own strategy with these parameters
-            continue
+        return result, stats, avg
+
+    def update(stats, avg):
         t_mean = [stats["target"][c] for c in ("sxx", "syy", "sxy")]
-        kn, kt_kn = next_parameters(kn, kt_kn, avg, t_mean, rel, history)
+        return next_parameters(kn, kt_kn, avg, t_mean, rel, history)
+
+    if s_in["calibrate"] and strategy != "static":
+        for _ in range(MAX_TUNING):
+            result, stats, avg = one("static")
+            if _within(stats, s_in["accuracy"] * TUNE_MARGIN):
+                break
+            kn, kt_kn = update(stats, avg)
+    runs = (MAX_TUNING if strategy == "static" else MAX_RUNS) if s_in["calibrate"] else 1
+    for k in range(runs):
+        result, stats, avg = one(strategy)
+        if not s_in["calibrate"] or _within(stats, s_in["accuracy"]) or k == runs - 1:
+            break
+        kn, kt_kn = update(stats, avg)
     return result, stats, iterations, states
 
 
@@ -186,6 +180,9 @@ def _status(result, stats, n_broken, accuracy):
     if n_broken:
         reasons.append(f"{n_broken} bonds broke during the installation (the [contact] strengths are too low "
                        "for the virgin stress, or the loading too fast): the state is no longer elastic")
+    if result.n_overloaded:
+        reasons.append(f"{result.n_overloaded} bonds of the static state carry more than the [contact] strengths: "
+                       "they would break (the static solve keeps every bond; run strategy A to follow the breakage)")
     if stats["field_error"]["n_interior"] == 0:
         reasons.append("no RVE lies inside the zone: the averaged stress cannot be judged (see warnings)")
     if not result.quasi_static:
@@ -211,24 +208,6 @@ def _warnings(zone, result, stats):
         out.append(f"install.rve_factor: only {stats['field_error']['n_interior']} particles have their RVE inside "
                    f"the zone; rve_factor up to {deepest / r_max:.2f} is sound, smaller particles are better")
     return out
-
-
-def choose_strategy(scene):
-    """The installation strategy to run and why: the scene's, or for ``auto`` the cheapest that is exact.
-
-    ``auto``: with unbreakable bonds (the default) the relaxed state is the
-    linear equilibrium of the bonds, so ``static`` gives it in one solve
-    (16x faster than A on the paper's square, the same means to 1e-5);
-    with finite bond strengths bonds may break during loading, which only
-    the explicit strategy A follows.
-    """
-    s = scene["install"]["strategy"]
-    if s != "auto":
-        return s, "as the scene asks"
-    c = scene["contact"]
-    if math.isinf(c["tensile_strength"]) and math.isinf(c["shear_strength"]):
-        return "static", "auto: bonds unbreakable, the relaxed state is the linear equilibrium (one solve)"
-    return "A", "auto: finite bond strengths, bonds may break during loading (explicit strategy A)"
 
 
 def _states(zone, result, k):
@@ -271,7 +250,7 @@ def _install(zone, kn, kt_kn, scene, track, update, strategy=None):
     return res
 
 
-def _central_particle(zone):
+def central_particle(zone):
     """The interior particle nearest the zone's centroid (the paper follows its node 1829)."""
     inner = np.flatnonzero(~zone.boundary)
     c = zone.x_target[inner].mean(axis=0)
@@ -292,7 +271,7 @@ def _write(stage, scene, zone, result, stats, iterations, target, tracked, state
     factors, values = rve_size_study(a.x, a.r, result.micro, zone.loops, tracked)
     plots.rve_study(stage / "rve_study.png", factors, values, target.stress_at(a.x[[tracked]])[0])
     if scene["output"]["vtk"]:
-        vtk.particle_series(stage, states)
+        vtk.particle_series(stage, states, nu=scene["material"]["nu"])
         pi, pj, force = result.forces
         force_all = np.zeros((a.n_pairs, 2))
         force_all[_pair_rows(a, pi, pj)] = force

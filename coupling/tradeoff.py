@@ -11,14 +11,15 @@ packing: ``method_error`` = the largest deviation of the averaged means,
 """
 import csv
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from .calibration import frob
 from .install import install, prepare_zone, summary
+from .plan import first_parameters, plan_scene
 from .scene import load_scene
-from .target import build_target
 
 #: the variants: (method label, strategy, scene overrides {section: {key: value}}, relax_ratio)
 VARIANTS = [
@@ -40,6 +41,14 @@ VARIANTS = [
 ]
 
 
+def paper_square():
+    """The paper's square scene (``examples/paper_square.toml``, installed with the package), validated."""
+    from importlib.resources import files
+
+    return load_scene({**tomllib.loads(files("coupling").joinpath("data/paper_square.toml").read_text()),
+                       "path": None})
+
+
 def _label(overrides, relax_ratio):
     parts = [f"{k}={v:g}" for sec in overrides.values() for k, v in sec.items()]
     if relax_ratio is not None:
@@ -56,8 +65,9 @@ def _scene_with(scene, overrides):
 
 def _reference(scene, kn, kt_kn):
     """Target, zone (one packing) and the exact relaxed state (static equilibrium) of a scene; ‖target‖."""
-    target = build_target(scene)
-    zone = prepare_zone(scene, target)
+    plan = plan_scene(scene)
+    target = plan.target
+    zone = prepare_zone(plan)
     exact = install(zone, kn, kt_kn, scene, strategy="static")
     return target, zone, exact, frob(target.stress_at(zone.x_target).mean(axis=0))
 
@@ -81,8 +91,6 @@ def sweep(source, kn=None, kt_kn=None, variants=VARIANTS, mean_radius=None, prog
     mean_radius : float, optional
         Override the scene's mean radius (the particle-count axis).
     """
-    from .run import first_parameters
-
     scene = load_scene(source)
     if mean_radius is not None:
         scene["particles"]["mean_radius"] = float(mean_radius)

@@ -21,7 +21,6 @@ coefficient of variation, reproducibly from a seed. Three steps:
 Every numba kernel has a pure-numpy reference (``*_reference``) used by the
 tests. No global state; the same seed gives bit-identical output.
 """
-import os
 
 import numba
 import numpy as np
@@ -31,9 +30,11 @@ from scipy.special import ndtr, ndtri
 from . import packing_fit, packing_repair
 from .geometry import boundary_samples, polygon_area
 from .neighbours import pairs_within_gap
+from .resources import available_memory
 
 __all__ = [
     "pack",
+    "check_parameters",
     "prepare_loops",
     "radius_sample",
     "estimate_count",
@@ -168,15 +169,13 @@ def estimate_count(area, mean_radius, cv, porosity=POROSITY_GUESS):
     return (1.0 - porosity) * area / (np.pi * mean_radius**2 * (1.0 + cv**2))
 
 
-def _available_memory():
-    try:
-        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return 8 * 2**30
+def check_parameters(loops, mean_radius, cv, max_discs=None):
+    """Validate :func:`pack`'s scalar arguments against the domain; the disc count estimate.
 
-
-def _check_parameters(loops, mean_radius, cv, max_discs):
-    """Validate the scalar arguments against the domain; return the disc count estimate."""
+    ``loops`` as :func:`prepare_loops` returns them. Raises ValueError naming
+    ``mean_radius`` or ``cv`` (too large for the domain, out of range, more
+    discs than ``max_discs`` or the available memory hold).
+    """
     try:
         rm = float(mean_radius)
     except (TypeError, ValueError):
@@ -196,7 +195,7 @@ def _check_parameters(loops, mean_radius, cv, max_discs):
         raise ValueError(f"mean_radius: {rm:g} m is larger than the domain can hold (room for about "
                          f"{n:.0f} discs, the widest inscribed circle has radius {inradius:.3g} m; "
                          f"need at least {MIN_DISCS} discs and an inscribed radius of 2 mean radii)")
-    limit = max_discs if max_discs is not None else _available_memory() / BYTES_PER_DISC
+    limit = max_discs if max_discs is not None else available_memory() / BYTES_PER_DISC
     if n > limit:
         raise ValueError(f"mean_radius: {rm:g} m asks for about {n:.3g} discs, more than the "
                          f"{limit:.3g} that {'max_discs allows' if max_discs is not None else 'the free memory holds'}")
@@ -939,7 +938,7 @@ def pack(loops, mean_radius, cv, seed=0, *, max_discs=None, grow_sweeps=40, fit_
         ``max_discs`` or the free memory allow (``mean_radius``).
     """
     loops = prepare_loops(loops)
-    n = _check_parameters(loops, mean_radius, cv, max_discs)
+    n = check_parameters(loops, mean_radius, cv, max_discs)
     r0, cv = float(mean_radius), float(cv)
     rng = np.random.default_rng(seed)
     lo, hi = (b * r0 for b in _bounds(cv))

@@ -116,6 +116,7 @@ def test_a_users_mesh_with_an_opening_hands_over_the_rock_side_only(tmp_path):
     are handed over, within the bounds."""
     from _meshes import sloping_model_with_opening
     from coupling.install import prepare_zone
+    from coupling.plan import plan_scene
     from coupling.scene import load_scene
     from coupling.target import build_target
     msh = sloping_model_with_opening(tmp_path / "model.msh", order=2, h_min=3.0, h_max=5.0)
@@ -124,7 +125,7 @@ def test_a_users_mesh_with_an_opening_hands_over_the_rock_side_only(tmp_path):
              "domain": {"fixed_point": [0.0, -12.0]}, "particles": {"mean_radius": 0.05},
              "damping": {"alpha": 0.7, "xi": 0.1}, "install": {"accuracy": 0.01}}
     sc = load_scene(scene)
-    zone = prepare_zone(sc, build_target(sc))
+    zone = prepare_zone(plan_scene(sc))
     near = np.hypot(zone.x_target[:, 0], zone.x_target[:, 1] + 12.0) < 2.6     # the square's sides: 5 m off
     rim = zone.boundary | zone.free_surface
     assert rim[near].sum() > 50 and zone.free_surface[near & rim].all() and not zone.boundary[near].any()

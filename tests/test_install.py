@@ -7,7 +7,7 @@ import pytest
 from coupling.install import install, make_assembly, prepare_zone, summary
 from coupling.run import run_scene
 from coupling.scene import load_scene
-from coupling.target import build_target
+from coupling.plan import plan_scene
 from dem import stress as dstress
 
 MATERIAL = {"E": 16.5e9, "nu": 0.19, "density": 2600.0}
@@ -28,8 +28,8 @@ SQUARE = [[-1.25, -1.25], [1.25, -1.25], [1.25, 1.25], [-1.25, 1.25]]      # ~1 
 @pytest.fixture(scope="module")
 def square_zone():
     scene = _scene(SQUARE)
-    target = build_target(scene)
-    return scene, target, prepare_zone(scene, target)
+    plan = plan_scene(scene)
+    return plan.scene, plan.target, prepare_zone(plan)
 
 
 def test_bonds_carry_nothing_as_generated(square_zone):
@@ -162,7 +162,7 @@ def test_static_strategy_carries_the_weight_of_a_geostatic_zone(tmp_path):
 
 
 def test_auto_picks_static_only_where_bonds_cannot_break():
-    from coupling.run import choose_strategy
+    from coupling.plan import choose_strategy
     s = _scene(SQUARE, install={"strategy": "auto"})
     assert choose_strategy(s)[0] == "static"
     s = _scene(SQUARE, install={"strategy": "auto"}, contact={"tensile_strength": 5e5})

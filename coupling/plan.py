@@ -1,0 +1,235 @@
+"""What a run of a scene will model, decided and checked before any work.
+
+``insitu run``, ``insitu check`` and ``insitu export`` go through
+:func:`plan_scene`, so the three accept and refuse the same scenes with the
+same messages (each naming the scene's key or file): the scene file, the
+strategy, the target stress (the far field is solved), the strain it
+imposes (small strains only), the contact parameters, the inverse
+displacement and the stress-free shape, the packing's parameters on that
+shape, and the memory the run needs against what the machine has.
+"""
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import dem
+from dem.geometry import domain_area
+from dem.packing import BYTES_PER_DISC, check_parameters, estimate_count, prepare_loops
+from dem.resources import available_memory
+from fem.elasticity import strain_from_stress
+
+from .inverse import displacement_map, free_loops
+from .scene import SceneError, load_scene
+from .target import build_target
+
+#: largest strain of the virgin stress [-]: the inverse displacement is a small-strain method
+MAX_STRAIN = 0.01
+#: DEM state per disc in memory [bytes] (arrays of the assembly and its ~3 pairs, the solver's work arrays)
+DEM_BYTES_PER_DISC = 1200
+
+
+@dataclass
+class Plan:
+    """A checked scene and what its run will model.
+
+    Attributes
+    ----------
+    scene : dict
+        The validated scene (``install.strategy`` as chosen).
+    strategy, strategy_reason : str
+        The installation strategy that runs, and why.
+    target : coupling.target.Target
+        The virgin stress and the zone's loops (current configuration).
+    dmap : AffineMap or FieldMap
+        The inverse displacement.
+    free : list of (m, 2) arrays
+        The zone in the stress-free configuration [m].
+    n_discs : float
+        Estimated particle count.
+    memory_bytes, memory_available : float
+        What the run needs at its peak and what the machine has [bytes].
+    kn, kt_kn : float
+        The first contact parameters [Pa, -], and ``contact_source`` where they come from.
+    """
+
+    scene: dict
+    strategy: str
+    strategy_reason: str
+    target: object
+    dmap: object
+    free: list
+    n_discs: float
+    memory_bytes: float
+    memory_available: float
+    kn: float
+    kt_kn: float
+    contact_source: str
+    warnings: list = field(default_factory=list)
+
+
+def plan_scene(source, available=None, strategy=None):
+    """Validate a scene as far as can be done before packing; refuse what a run would refuse.
+
+    Parameters
+    ----------
+    source : path or dict
+        The scene.
+    available : float, optional
+        Memory available [bytes] (default: this machine's, read once).
+    strategy : str, optional
+        Run this strategy instead of the scene's (the LAMMPS export tunes on
+        ``static``).
+
+    Returns
+    -------
+    Plan
+
+    Raises
+    ------
+    SceneError
+        Naming the key or file and what was expected.
+    """
+    scene = load_scene(source)
+    if strategy is not None:
+        scene = {**scene, "install": dict(scene["install"], strategy=strategy)}
+    chosen, why = choose_strategy(scene)
+    scene = {**scene, "install": dict(scene["install"], strategy=chosen)}
+    target = build_target(scene)
+    have = available_memory() if available is None else available
+    n, need = memory_needed(scene, target.loops, have)
+    _check_strain(scene, target)
+    kn, kt_kn = first_parameters(scene)
+    _check_law(scene, kn, kt_kn)
+    m, p = scene["material"], scene["particles"]
+    try:
+        dmap = displacement_map(target, target.loops, m["E"], m["nu"], scene["domain"]["fixed_point"],
+                                size=integration_size(target.loops, p["mean_radius"]))
+        free = free_loops(dmap, target.loops, spacing=4.0 * p["mean_radius"])
+        check_parameters(prepare_loops(free), p["mean_radius"], p["cv"], max_discs=have / BYTES_PER_DISC)
+    except SceneError:
+        raise
+    except ValueError as e:
+        raise SceneError(scene_names(str(e))) from None
+    given = scene["contact"]["kn"] is not None and scene["contact"]["kt_kn"] is not None
+    return Plan(scene, chosen, why, target, dmap, free, n, need, have, kn, kt_kn,
+                "scene" if given else "relations (first guess)")
+
+
+def integration_size(loops, r0):
+    """Edge length of the strain-integration mesh: ~40 elements across the zone, not below 5 r0 [m]."""
+    span = np.ptp(np.vstack(loops), axis=0).max()
+    return max(span / 40.0, 5.0 * r0)
+
+
+def scene_names(message):
+    """Name the scene's keys in a message of dem or fem (loops[k], mean_radius, cv)."""
+    import re
+
+    message = re.sub(r"loops\[(\d+)\]", lambda m: "domain.polygon" if m.group(1) == "0"
+                     else f"domain.holes[{int(m.group(1)) - 1}]", message)
+    message = re.sub(r"^mean_radius", "particles.mean_radius", message)
+    return re.sub(r"^cv:", "particles.cv:", message)
+
+
+def choose_strategy(scene):
+    """The installation strategy to run and why: the scene's, or for ``auto`` the cheapest that is exact.
+
+    ``auto``: with unbreakable bonds (the default) the relaxed state is the
+    linear equilibrium of the bonds, so ``static`` gives it in one solve
+    (16x faster than A on the paper's square, the same means to 1e-5);
+    with finite bond strengths bonds may break during loading, which only
+    the explicit strategy A follows.
+    """
+    s = scene["install"]["strategy"]
+    if s != "auto":
+        return s, "as the scene asks"
+    c = scene["contact"]
+    if math.isinf(c["tensile_strength"]) and math.isinf(c["shear_strength"]):
+        return "static", "auto: bonds unbreakable, the relaxed state is the linear equilibrium (one solve)"
+    return "A", "auto: finite bond strengths, bonds may break during loading (explicit strategy A)"
+
+
+def relations():
+    """The shipped micro-parameter relations (dem/data/micro_relations.json)."""
+    from dem.calibrate import load_table
+
+    from .calibration import Relations
+
+    t = load_table()
+    return Relations(t["kt_kn"], t["E_over_kn"]["mean"], t["nu"]["mean"])
+
+
+def first_parameters(scene):
+    """(kn, kt/kn) of the scene, or the first guess from the relations."""
+    c, m = scene["contact"], scene["material"]
+    if c["kn"] is not None and c["kt_kn"] is not None:
+        return float(c["kn"]), float(c["kt_kn"])
+    from dem.calibrate import first_guess
+
+    try:
+        kn, kt_kn = first_guess(m["E"], m["nu"])
+    except ValueError as e:                          # the message names nu and the reachable band
+        raise SceneError(f"material.{e}") from None
+    return float(c["kn"] or kn), float(c["kt_kn"] if c["kt_kn"] is not None else kt_kn)
+
+
+def _check_law(scene, kn, kt_kn):
+    """The contact law the run will build, refused here naming the scene's keys."""
+    c = scene["contact"]
+    names = {"kn": "contact.kn", "kt": "contact.kt_kn", "friction": "contact.friction",
+             "tensile_strength": "contact.tensile_strength", "shear_strength": "contact.shear_strength"}
+    try:
+        dem.ContactLaw(kn, kt_kn * kn, friction=c["friction"], tensile_strength=c["tensile_strength"],
+                       shear_strength=c["shear_strength"])
+    except ValueError as e:
+        key, _, rest = str(e).partition(":")
+        raise SceneError(f"{names.get(key, key)}:{rest} (kn = {kn:g} Pa, kt/kn = {kt_kn:g})") from None
+
+
+def _check_strain(scene, target):
+    """The virgin stress strains the rock by less than :data:`MAX_STRAIN` everywhere on the zone."""
+    m = scene["material"]
+    pts = np.vstack(target.loops)
+    eps = strain_from_stress(target.stress_at(pts), m["E"], m["nu"])
+    worst = float(np.abs(eps).max())
+    if worst > MAX_STRAIN:
+        raise SceneError(f"material.E: the virgin stress strains the rock by {worst:.3g} (more than "
+                         f"{MAX_STRAIN:g}); the inverse displacement is a small-strain method: check the units "
+                         f"of E ({m['E']:g} Pa) and of the stresses")
+
+
+def memory_estimate(scene, area):
+    """(discs, bytes) a run of the scene needs at its peak, from the zone's area [m^2]."""
+    p = scene["particles"]
+    n = float(estimate_count(area, p["mean_radius"], p["cv"]))
+    return n, n * max(BYTES_PER_DISC, DEM_BYTES_PER_DISC)
+
+
+def memory_needed(scene, loops, available):
+    """Refuse a scene that needs more memory than ``available`` [bytes], before anything is allocated.
+
+    Returns
+    -------
+    n, need : float
+        The estimated disc count and bytes.
+
+    Raises
+    ------
+    SceneError
+        Naming ``particles.mean_radius``, the estimate and what is available.
+    """
+    n, need = memory_estimate(scene, domain_area(loops))
+    if need > available:
+        r = scene["particles"]["mean_radius"]
+        fit = r * math.sqrt(need / available)
+        raise SceneError(f"particles.mean_radius: {r:g} m gives about {n:.3g} discs, which need about "
+                         f"{size_text(need)} of memory; this machine has {size_text(available)} available: use a "
+                         f"mean radius of at least {fit:.3g} m (or a smaller zone, or a larger machine: README "
+                         "'Larger models')")
+    return n, need
+
+
+def size_text(b):
+    """Bytes as ``"1.5 GB"`` or ``"320 MB"``."""
+    return f"{b / 2**30:.3g} GB" if b >= 2**30 else f"{b / 2**20:.3g} MB"
