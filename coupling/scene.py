@@ -41,6 +41,8 @@ def _number(lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False, allow_inf=F
 #: read as 1e6 times too large) before it overflows a solver
 MAX_LENGTH = 1e7           # m, beyond the Earth's radius
 MAX_STRESS = 1e10          # Pa, 10 GPa: ten times the virgin stress 30 km down
+#: the smallest virgin stress that means anything [Pa] (the DEM's stresses below it are round-off)
+MIN_STRESS = 1.0
 
 
 def _coordinate(key, v):
@@ -104,6 +106,12 @@ def _polygons(key, v):
     return [_polygon(f"{key}[{i}]", p) for i, p in enumerate(v)]
 
 
+def _weight(key, v):
+    if v == "auto" or isinstance(v, bool):
+        return v
+    raise SceneError(f"{key}: expected \"auto\", true or false, got {_show(v)}")
+
+
 def _show(v):
     text = repr(v)
     return text if len(text) < 60 else text[:57] + "..."
@@ -136,6 +144,7 @@ SCHEMA = {
         "dem_group": (_string, "dem"),
         "load": (_choice("gravity", "geostatic", "uniform"), "gravity"),
         "points": (_string, OPTIONAL),
+        "weight": (_weight, "auto"),
     },
     "particles": {
         "mean_radius": (_number(1e-6, 1e3, unit="m"), REQUIRED),
@@ -144,7 +153,7 @@ SCHEMA = {
     },
     "contact": {
         "kn": (_number(0.0, 1e16, lo_open=True, unit="Pa"), OPTIONAL),
-        "kt_kn": (_number(0.0), OPTIONAL),
+        "kt_kn": (_number(0.0, 10.0), OPTIONAL),
         "tolerance": (_number(0.0, 1.0), 0.2),
         "tensile_strength": (_number(0.0, allow_inf=True), math.inf),
         "shear_strength": (_number(0.0, allow_inf=True), math.inf),
@@ -197,19 +206,55 @@ def load_scene(source):
         raw = dict(source)
         path = raw.pop("path", None)           # a scene loaded before validates again
         path = Path(path) if path is not None else None
+        given = raw.pop("given", None)
+        if given is not None:                  # ... and keeps what its file gave (not the defaults)
+            return _validate(raw, path, set(given))
     else:
         path = Path(source)
-        try:
-            text = path.read_bytes()
-        except OSError as e:
-            raise SceneError(f"{path}: cannot read the scene file ({e.strerror or e})") from None
-        try:
-            raw = tomllib.loads(text.decode("utf-8"))
-        except UnicodeDecodeError:
-            raise SceneError(f"{path}: not a text (UTF-8) file") from None
-        except tomllib.TOMLDecodeError as e:
-            raise SceneError(f"{path}: not valid TOML: {e}") from None
-    return _validate(raw, path)
+        raw = _parse(read_input(path, "scene file", MAX_SCENE_BYTES, SceneError), path)
+    try:
+        return _validate(raw, path)
+    except RecursionError:
+        raise SceneError(f"{path or 'scene'}: tables nested too deep to be a scene") from None
+
+
+#: a scene file is a few kB; a larger one is not a scene (and a device such as /dev/zero never ends)
+MAX_SCENE_BYTES = 1 << 20
+
+
+def read_input(path, what, max_bytes, error=ValueError):
+    """The bytes of an input file, refused unless it is a regular file of at most ``max_bytes``.
+
+    A FIFO would block, a device such as ``/dev/zero`` never ends: only
+    regular files are read.
+    """
+    import stat
+
+    path = Path(path)
+    try:
+        st = path.stat()
+    except OSError as e:
+        raise error(f"{path}: cannot read the {what} ({e.strerror or e})") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise error(f"{path}: not a regular file (a folder, device or pipe); expected the {what}")
+    if st.st_size > max_bytes:
+        raise error(f"{path}: {st.st_size} bytes is too large for a {what} (at most {max_bytes})")
+    try:
+        with open(path, "rb") as f:
+            return f.read(max_bytes + 1)
+    except OSError as e:
+        raise error(f"{path}: cannot read the {what} ({e.strerror or e})") from None
+
+
+def _parse(data, path):
+    try:
+        return tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise SceneError(f"{path}: not a text (UTF-8) file") from None
+    except tomllib.TOMLDecodeError as e:
+        raise SceneError(f"{path}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise SceneError(f"{path}: tables or arrays nested too deep to be a scene") from None
 
 
 def shown(key):
@@ -224,7 +269,7 @@ def closest(word, valid):
     return f"; did you mean '{near[0]}'?" if near else ""
 
 
-def _validate(raw, path):
+def _validate(raw, path, given=None):
     scene = {}
     unknown = set(raw) - set(SCHEMA) - {"name"}
     if unknown:
@@ -263,12 +308,79 @@ def _validate(raw, path):
                 out[key] = default
         scene[section] = out
     scene["path"] = str(path) if path else None
+    if given is None:
+        given = {f"{sec}.{k}" for sec in SCHEMA if isinstance(raw.get(sec), dict)
+                 for k, v in raw[sec].items() if v is not None}
+    scene["given"] = sorted(given)
     _cross_checks(scene)
     return scene
 
 
+#: keys of [virgin_stress] that each way of giving the virgin stress uses (the others must not be given)
+STRESS_KEYS = {"uniform": ("sxx", "syy", "sxy"), "geostatic": ("surface_y", "K0", "sxx_tectonic"),
+               "gravity": (), "points": ()}
+
+
+def _refuse_given(scene, keys, why):
+    given = set(scene["given"])
+    hit = [k for k in keys if k in given]
+    if hit:
+        raise SceneError(f"{hit[0]}: {why}; remove it (insitu does not ignore a key silently)")
+
+
+def _stress_source(scene):
+    """How the scene gives its virgin stress: 'uniform', 'geostatic', 'gravity' (an FE solve) or 'points'."""
+    vs, ff = scene["virgin_stress"], scene["farfield"]
+    if vs["kind"] != "farfield":
+        return vs["kind"]
+    if ff["points"] is not None:
+        return "points"
+    return ff["load"]
+
+
+def _consistent(scene):
+    """Refuse combinations where a given key would be dropped or contradicted."""
+    vs, dom, ff = scene["virgin_stress"], scene["domain"], scene["farfield"]
+    given = set(scene["given"])
+    sources = [k for k in ("mesh", "tunnel", "points") if ff[k] is not None]
+    if len(sources) > 1:
+        raise SceneError(f"farfield.{sources[1]}: give one of farfield.mesh, [farfield.tunnel] or farfield.points, "
+                         f"not both farfield.{sources[0]} and farfield.{sources[1]}")
+    if dom["polygon"] is None and "domain.holes" in given:
+        raise SceneError("domain.holes: holes belong to domain.polygon; a mesh-located zone takes its holes "
+                         "from the mesh")
+    source = _stress_source(scene)
+    unused = [f"virgin_stress.{k}" for kind, keys in STRESS_KEYS.items() if kind != source for k in keys
+              if k not in STRESS_KEYS.get(source, ())]
+    how = {"uniform": "the virgin stress is the uniform tensor (sxx, syy, sxy)",
+           "geostatic": "the virgin stress is geostatic (surface_y, K0, sxx_tectonic)",
+           "gravity": "the virgin stress comes from the far field's gravity solve (use farfield.load = "
+                      "'geostatic' to assign K0 and a tectonic stress)",
+           "points": "the virgin stress comes from farfield.points"}[source]
+    _refuse_given(scene, unused, f"not used: {how}")
+    if ff["points"] is not None and vs["kind"] != "farfield":
+        raise SceneError(f"farfield.points: not used: virgin_stress.kind is '{vs['kind']}' (set kind = 'farfield' "
+                         "to take the virgin stress from the points)")
+    if ff["points"] is not None:
+        _refuse_given(scene, ["farfield.load", "farfield.dem_group"],
+                      "applies to a far-field mesh, not to farfield.points")
+    mesh = ff["mesh"] is not None or ff["tunnel"] is not None
+    if vs["kind"] in ("uniform", "geostatic") and mesh:
+        if "farfield.load" in given and ff["load"] != vs["kind"]:
+            raise SceneError(f"farfield.load: '{ff['load']}' contradicts virgin_stress.kind = '{vs['kind']}'; "
+                             f"with a mesh the far field carries the scene's virgin stress: set load = "
+                             f"'{vs['kind']}' or virgin_stress.kind = 'farfield'")
+        ff["load"] = vs["kind"]
+    if not mesh and "farfield.load" in given and ff["points"] is None:
+        raise SceneError("farfield.load: applies to a far-field mesh (farfield.mesh or [farfield.tunnel]); "
+                         "the scene has none")
+    if "farfield.weight" in given and source != "points":
+        raise SceneError("farfield.weight: applies to farfield.points (a mesh's load decides the weight)")
+
+
 def _cross_checks(scene):
     vs, dom, ff = scene["virgin_stress"], scene["domain"], scene["farfield"]
+    _consistent(scene)
     mesh_domain = ff["mesh"] is not None or ff["tunnel"] is not None
     if dom["polygon"] is None and not mesh_domain:
         raise SceneError("domain.polygon: required (or a far-field mesh with a DEM group: "
@@ -276,8 +388,9 @@ def _cross_checks(scene):
     if vs["kind"] == "farfield" and not (mesh_domain or ff["points"]):
         raise SceneError("virgin_stress.kind: 'farfield' needs farfield.mesh, [farfield.tunnel] "
                          "or farfield.points")
-    if vs["kind"] == "uniform" and vs["sxx"] == vs["syy"] == vs["sxy"] == 0.0:
-        raise SceneError("virgin_stress: kind 'uniform' needs a non-zero tensor (sxx, syy, sxy in Pa)")
+    if _stress_source(scene) == "uniform" and math.sqrt(vs["sxx"]**2 + vs["syy"]**2 + 2 * vs["sxy"]**2) < MIN_STRESS:
+        raise SceneError(f"virgin_stress: a uniform stress needs a tensor (sxx, syy, sxy in Pa) of at least "
+                         f"{MIN_STRESS:g} Pa, got ({vs['sxx']:g}, {vs['syy']:g}, {vs['sxy']:g})")
     if dom["polygon"] is not None:
         dom["polygon"], dom["holes"] = _domain_polygons(dom["polygon"], dom["holes"])
     c = scene["contact"]
@@ -317,3 +430,9 @@ def domain_loops(scene):
     if dom["polygon"] is None:
         raise SceneError("domain.polygon: this command needs the domain as a polygon")
     return [dom["polygon"]] + list(dom["holes"])
+
+
+def input_files(scene):
+    """The files a run of the scene reads (the scene, its mesh or stress points): an output folder may not hold them."""
+    ff = scene["farfield"]
+    return [p for p in (scene["path"], ff["mesh"], ff["points"]) if p is not None]

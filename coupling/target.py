@@ -92,11 +92,7 @@ def build_target(scene):
         t = Target("geostatic", geostatic, None, True, farfield,
                    f"geostatic, surface y = {ys:g} m, K0 = {k0:g}, sxx_tectonic = {tec:g} Pa")
     elif ff_s["points"] is not None and farfield is None:
-        try:
-            ps = PointStress.from_file(ff_s["points"])
-        except ValueError as e:
-            raise SceneError(f"farfield.points: {e}") from None
-        t = Target("farfield", ps.stress_at, None, False, None, f"stress points from {ps.source}")
+        t = _points_target(scene, loops)
     else:
         t = Target("farfield", farfield.stress_at, farfield.uniform if farfield.load == "uniform" else None,
                    farfield.load != "uniform", farfield,
@@ -106,6 +102,52 @@ def build_target(scene):
     t.loops = loops
     _check_covered(t, loops)
     return t
+
+
+def _points_target(scene, loops):
+    """The virgin stress of a stress-points file, weighed as ``farfield.weight`` says (auto: by its gradient)."""
+    from .scene import MAX_LENGTH, MAX_STRESS
+
+    ff_s = scene["farfield"]
+    try:
+        ps = PointStress.from_file(ff_s["points"])
+    except ValueError as e:
+        raise SceneError(f"farfield.points: {e}") from None
+    for what, values, bound, unit in (("coordinate", ps.xy, MAX_LENGTH, "m"), ("stress", ps.stress, MAX_STRESS, "Pa")):
+        big = np.abs(values).max(axis=1) > bound
+        if big.any():
+            k = int(np.argmax(big))
+            raise SceneError(f"farfield.points: {ps.source}: point {k + 1} has a {what} of "
+                             f"{np.abs(values[k]).max():.3g} {unit}, beyond {bound:g} {unit} (a unit slip?)")
+    weight, why = points_weight(ps, loops, scene["material"]["density"], ff_s["weight"])
+    return Target("farfield", ps.stress_at, None, weight, None, f"stress points from {ps.source} ({why})")
+
+
+def points_weight(ps, loops, density, setting="auto"):
+    """Whether the particles carry their weight under a stress-points field, and why (one phrase).
+
+    ``auto`` fits a linear field to the points in the zone's bounding box
+    and takes the hypothesis its divergence fits better: in equilibrium with
+    the weight, ``d sxy/dx + d syy/dy = density g``, or without, ``= 0``
+    (a BEM's uniform initial stress, say).
+    """
+    if setting is not True and setting is not False and setting != "auto":
+        raise SceneError(f"farfield.weight: expected \"auto\", true or false, got {setting!r}")
+    rho_g = density * G
+    lo, hi = np.vstack(loops).min(axis=0), np.vstack(loops).max(axis=0)
+    pad = 0.25 * (hi - lo)
+    near = np.all((ps.xy >= lo - pad) & (ps.xy <= hi + pad), axis=1)
+    xy, st = (ps.xy[near], ps.stress[near]) if near.sum() >= 3 else (ps.xy, ps.stress)
+    design = np.column_stack([np.ones(len(xy)), xy - xy.mean(axis=0)])
+    coef, *_ = np.linalg.lstsq(design, st, rcond=None)          # rows: const, d/dx, d/dy; columns sxx, syy, sxy
+    div_x = coef[1, 0] + coef[2, 2]
+    div_y = coef[1, 2] + coef[2, 1]
+    fitted = f"div sigma fitted ({div_x:.4g}, {div_y:.4g}) Pa/m, density g = {rho_g:.4g} Pa/m"
+    if setting == "auto":
+        weight = np.hypot(div_x, div_y - rho_g) < np.hypot(div_x, div_y)
+        return bool(weight), (f"particles weighed: {fitted}" if weight else
+                              f"particles not weighed: {fitted}, the field balances without weight")
+    return bool(setting), f"particles {'weighed' if setting else 'not weighed'} (farfield.weight); {fitted}"
 
 
 def _farfield(scene):
@@ -150,3 +192,9 @@ def _check_covered(target, loops):
         raise SceneError(f"virgin_stress: the target is not defined over the whole DEM zone: {e}") from None
     if not np.all(np.isfinite(s)):
         raise SceneError("virgin_stress: the target stress is not finite on the DEM zone")
+    from .scene import MIN_STRESS
+
+    norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + 2 * s[:, 2] ** 2)
+    if norm.max() < MIN_STRESS:
+        raise SceneError(f"virgin_stress: the target stress on the DEM zone is at most {norm.max():.3g} Pa; "
+                         f"a virgin stress of at least {MIN_STRESS:g} Pa is needed (no stress, no installation)")

@@ -11,6 +11,10 @@ import numpy as np
 from scipy.interpolate import LinearNDInterpolator
 
 COLUMNS = ("x", "y", "sxx", "syy", "sxy")
+#: most stress points read (a BEM's internal points are 10^3-10^5; 10^6 triangulate in seconds)
+MAX_POINTS = 1_000_000
+#: largest stress-points file read [bytes] (10^6 rows of five numbers fit well within it)
+MAX_BYTES = 256 * 2**20
 
 
 class PointStress:
@@ -33,6 +37,9 @@ class PointStress:
             raise ValueError(f"{source}: expected x, y and sxx, syy, sxy for every point")
         if len(xy) < 3:
             raise ValueError(f"{source}: {len(xy)} stress points; at least 3 (not on one line) are needed")
+        if len(xy) > MAX_POINTS:
+            raise ValueError(f"{source}: {len(xy)} stress points; at most {MAX_POINTS} are read (thin them out: "
+                             "the DEM zone needs a few per RVE)")
         bad = ~np.all(np.isfinite(np.column_stack([xy, stress])), axis=1)
         if np.any(bad):
             raise ValueError(f"{source}: non-finite value in row {int(np.argmax(bad)) + 1} of the data")
@@ -55,8 +62,7 @@ class PointStress:
             of the wrong length, a value that is not a finite number.
         """
         path = Path(path)
-        if not path.is_file():
-            raise ValueError(f"{path}: no such stress-points file")
+        _check_file(path)
         if path.suffix.lower() == ".npz":
             cols = _read_npz(path)
         else:
@@ -75,17 +81,48 @@ class PointStress:
         return s
 
 
-def _read_npz(path):
+def _check_file(path):
+    """A regular file of at most :data:`MAX_BYTES` (a FIFO would block, a device never end)."""
+    import stat
+
     try:
-        with np.load(path) as z:
-            missing = [c for c in COLUMNS if c not in z.files]
+        st = path.stat()
+    except OSError:
+        raise ValueError(f"{path}: no such stress-points file") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise ValueError(f"{path}: not a regular file (a folder, device or pipe); expected a stress-points file")
+    if st.st_size > MAX_BYTES:
+        raise ValueError(f"{path}: {st.st_size / 2**20:.0f} MB is more than the {MAX_BYTES // 2**20} MB of stress "
+                         f"points insitu reads (at most {MAX_POINTS} points)")
+
+
+def _read_npz(path):
+    """The columns of an NPZ; anything that is not a readable NPZ of them is a ValueError naming the file."""
+    import zipfile
+
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            files = z.files
+            missing = [c for c in COLUMNS if c not in files]
             if missing:
                 raise ValueError(f"{path}: missing array(s) {', '.join(missing)}; expected {', '.join(COLUMNS)}")
-            return {c: np.asarray(z[c], float).ravel() for c in COLUMNS}
-    except (OSError, ValueError, EOFError) as e:
+            cols = {}
+            for c in COLUMNS:
+                a = np.asarray(z[c])
+                if a.dtype.kind not in "iuf" or a.size > MAX_POINTS:
+                    raise ValueError(f"{path}: {c}: expected at most {MAX_POINTS} numbers, got an array of "
+                                     f"{a.size} {a.dtype}")
+                cols[c] = a.astype(float).ravel()
+    except ValueError as e:
         if str(e).startswith(str(path)):
             raise
         raise ValueError(f"{path}: not a readable NPZ of {', '.join(COLUMNS)} ({type(e).__name__})") from None
+    except (OSError, EOFError, zipfile.BadZipFile, KeyError, RuntimeError) as e:
+        raise ValueError(f"{path}: not a readable NPZ of {', '.join(COLUMNS)} ({type(e).__name__})") from None
+    sizes = {len(v) for v in cols.values()}
+    if len(sizes) != 1:
+        raise ValueError(f"{path}: the arrays {', '.join(COLUMNS)} differ in length")
+    return cols
 
 
 def _read_csv(path):
@@ -108,6 +145,11 @@ def _read_csv(path):
         raise ValueError(f"{path}: line {head_line}: missing column(s) {', '.join(missing)} in the header; "
                          f"expected {', '.join(COLUMNS)}")
     index = [names.index(c) for c in COLUMNS]
+    if len(rows) - 1 > MAX_POINTS:
+        raise ValueError(f"{path}: {len(rows) - 1} rows; at most {MAX_POINTS} stress points are read")
+    fast = _parse_fast(rows[1:], len(names), index)
+    if fast is not None:
+        return {c: fast[:, j] for j, c in enumerate(COLUMNS)}
     values = np.empty((len(rows) - 1, len(COLUMNS)))
     for r, (k, ln) in enumerate(rows[1:]):
         fields = ln.split(",")
@@ -122,3 +164,15 @@ def _read_csv(path):
                 raise ValueError(f"{path}: line {k}: {COLUMNS[c]} = {fields[i].strip()} is not finite")
             values[r, c] = v
     return {c: values[:, j] for j, c in enumerate(COLUMNS)}
+
+
+def _parse_fast(rows, width, index):
+    """All rows at once, or None where any row is wrong (the line-by-line reader then names it)."""
+    if any(ln.count(",") != width - 1 for _, ln in rows):
+        return None
+    try:
+        table = np.array(",".join(ln for _, ln in rows).split(","), dtype=float).reshape(len(rows), width)
+    except ValueError:
+        return None
+    table = table[:, index]
+    return table if np.all(np.isfinite(table)) else None

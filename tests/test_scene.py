@@ -91,13 +91,14 @@ def test_files(tmp_path):
         load_scene(binary)
     good = tmp_path / "tunnel-a.toml"
     good.write_text('[material]\nE = 1e9\nnu = 0.2\ndensity = 2500.0\n'
-                    '[virgin_stress]\nkind = "geostatic"\n'
+                    '[virgin_stress]\nkind = "farfield"\n'
                     '[domain]\npolygon = [[0, 0], [1, 0], [1, 1]]\n'
                     '[particles]\nmean_radius = 0.01\n'
                     '[farfield]\npoints = "missing.csv"\n')
     with pytest.raises(SceneError, match=r"^farfield.points: file not found"):
         load_scene(good)
-    good.write_text(good.read_text().replace('[farfield]\npoints = "missing.csv"\n', ""))
+    good.write_text(good.read_text().replace('[farfield]\npoints = "missing.csv"\n', "")
+                    .replace('"farfield"', '"geostatic"'))
     assert load_scene(good)["name"] == "tunnel-a"
 
 
