@@ -190,33 +190,105 @@ def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, or
         dofs += [d.all(f"u^{1 if c == 'x' else 2}") for c in comps]
     D = np.unique(np.concatenate(dofs)) if dofs else np.zeros(0, np.int64)
     held = np.zeros(0, np.int64)
-    if elements is not None:
+    if elements is None:
+        _refuse_unsupported(mesh, m, basis, D)
+        floating = []
+    else:
         unused = np.flatnonzero(np.asarray(abs(K).sum(axis=1)).ravel() == 0.0)
         held, floating = _hold_floating(basis, np.asarray(elements), D)
         D = np.unique(np.concatenate([D, unused, held]))
-    else:
-        floating = []
     u = _solve(K, f, D)
     return Solution(basis, u, corner_stress(basis, u, E, nu), held, floating)
 
 
 def _solve(K, f, D):
-    """Displacements of the condensed system; ValueError if it is singular or the result not finite."""
+    """Displacements of the condensed system; ValueError if it is singular or the result not finite.
+
+    The residual of the solved equations is checked too: a nearly singular
+    matrix (a part held by too little) can come out of the factorisation
+    with finite but meaningless displacements.
+    """
     import warnings
 
     from scipy.sparse.linalg import MatrixRankWarning
 
+    singular = ("the far-field stiffness matrix is singular: a part of the mesh is not held by the supports, "
+                "or E is out of range")
     with warnings.catch_warnings():
         warnings.simplefilter("error", MatrixRankWarning)
         warnings.simplefilter("ignore", RuntimeWarning)     # overflow shows as a non-finite result below
         try:
-            u = solve(*condense(K, f, D=D))
+            A, b, x, I = condense(K, f, D=D)
+            u = solve(A, b, x, I)
         except MatrixRankWarning:
-            raise ValueError("the far-field stiffness matrix is singular: a part of the mesh is not held "
-                             "by the supports, or E is out of range") from None
+            raise ValueError(singular) from None
     if not np.all(np.isfinite(u)):
         raise ValueError("the far-field displacements are not finite (E, density or the loads out of range)")
+    size = np.linalg.norm(b) + np.linalg.norm(A @ u[I])
+    if size > 0 and np.linalg.norm(A @ u[I] - b) > 1e-6 * size:
+        raise ValueError(singular)
     return u
+
+
+def edge_parts(m, elements=None):
+    """Parts of a triangle mesh connected through shared edges (a shared node alone is a hinge).
+
+    Parameters
+    ----------
+    m : skfem.MeshTri
+    elements : (k,) int, optional
+        Only these triangles (default all).
+
+    Returns
+    -------
+    list of (j,) int arrays
+        The triangles of each part, largest part first.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    nt = m.t.shape[1]
+    keep = np.zeros(nt, bool)
+    keep[np.arange(nt) if elements is None else np.asarray(elements, np.int64)] = True
+    a, b = m.f2t
+    inner = (a >= 0) & (b >= 0)
+    inner[inner] = keep[a[inner]] & keep[b[inner]]
+    adj = coo_matrix((np.ones(inner.sum()), (a[inner], b[inner])), shape=(nt, nt))
+    _, label = connected_components(adj, directed=False)
+    parts = [np.flatnonzero((label == k) & keep) for k in np.unique(label[keep])]
+    return sorted(parts, key=len, reverse=True)
+
+
+def _refuse_unsupported(mesh, m, basis, fixed):
+    """MeshError naming the triangles of any part that the fixed DOFs do not hold against rigid motion.
+
+    A part joined to the rest by a node alone, or by nothing, would make the
+    stiffness singular: its displacement is then any rigid motion.
+    """
+    from .mesh import MeshError
+
+    is_fixed = np.zeros(basis.N, bool)
+    is_fixed[fixed] = True
+    for part in edge_parts(m):
+        nodes = np.unique(m.t[:, part])
+        xy = m.p[:, nodes] - m.p[:, nodes].mean(axis=1, keepdims=True)
+        rows = []
+        for c in (0, 1):
+            held = is_fixed[basis.nodal_dofs[c, nodes]]
+            mode = np.zeros((held.sum(), 3))
+            mode[:, c] = 1.0
+            mode[:, 2] = -xy[1, held] if c == 0 else xy[0, held]
+            rows.append(mode)
+        modes = np.vstack(rows)
+        scale = max(float(np.ptp(m.p, axis=1).max()), 1e-300)
+        modes[:, 2] /= scale
+        if len(modes) < 3 or np.linalg.matrix_rank(modes, tol=1e-9) < 3:
+            groups = [name for name, idx in mesh.surfaces.items() if np.isin(part, idx).any()]
+            shown = ", ".join(str(int(e) + 1) for e in part[:5]) + (" ..." if len(part) > 5 else "")
+            raise MeshError(f"{mesh.source}: {len(part)} triangle(s) of group {', '.join(groups) or '(none)'} "
+                            f"(number {shown}, counting the file's triangles from 1) are not held by the supports: "
+                            "they share no edge with the supported mesh (joined by a node or by nothing), so the "
+                            "gravity solve would leave them free to move; remove them or mesh them into the model")
 
 
 def _hold_floating(basis, elements, fixed):

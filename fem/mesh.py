@@ -7,6 +7,8 @@ node pairs of each named line group. Second-order files (``triangle6``,
 own mid-side nodes on the straight edges. Quadrilaterals are split into two
 triangles.
 """
+import contextlib
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -89,14 +91,100 @@ def read_msh(path):
     """
     import meshio
 
+    import stat
+
     path = Path(path)
-    if not path.is_file():
-        raise MeshError(f"{path}: no such mesh file")
     try:
-        m = meshio.gmsh.read(str(path))             # meshio.read() would sys.exit on a bad file
+        st = path.stat()
+    except OSError:
+        raise MeshError(f"{path}: no such mesh file") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise MeshError(f"{path}: not a regular file (a folder, device or pipe); expected a gmsh .msh file")
+    check_node_tags(path)
+    said = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(said):     # meshio prints its warnings; they go into the message
+            m = meshio.gmsh.read(str(path))         # meshio.read() would sys.exit on a bad file
     except (Exception, SystemExit) as e:            # meshio raises many kinds for a bad file
         raise MeshError(f"{path}: not a readable gmsh mesh ({type(e).__name__}: {e})") from None
+    unclosed = [ln.strip() for ln in said.getvalue().splitlines() if "not closed" in ln]
+    if unclosed:
+        raise MeshError(f"{path}: not a complete gmsh mesh (truncated or damaged: {unclosed[0].removeprefix('Warning: ')})")
     return from_meshio(m, str(path))
+
+
+def check_node_tags(path):
+    """Every element of an ASCII msh 2.2 / 4.x file names nodes the file has (MeshError otherwise).
+
+    meshio maps node tags through an index array, so a tag of 0 or below
+    would silently wrap round to another node; the file is scanned first.
+    Binary files are left to meshio (it refuses tags beyond the nodes).
+    """
+    with open(path, "rb") as f:
+        head = f.read(64)
+        if not head.startswith(b"$MeshFormat"):
+            return
+        try:
+            version, binary = head.split(b"\n")[1].split()[:2]
+        except (IndexError, ValueError):
+            return
+        if binary != b"0":
+            return
+        f.seek(0)
+        lines = iter(f.read().decode("utf-8", "replace").splitlines())
+    v4 = version.startswith(b"4")
+    nodes, elements = None, None
+    try:
+        for ln in lines:
+            if ln.startswith("$Nodes"):
+                nodes = _node_tags_v4(lines) if v4 else _node_tags_v2(lines)
+            elif ln.startswith("$Elements"):
+                elements = _element_nodes_v4(lines) if v4 else _element_nodes_v2(lines)
+    except (ValueError, IndexError, StopIteration):
+        return                                        # malformed: meshio names what it cannot read
+    if nodes is None or elements is None:
+        return
+    valid = set(nodes.tolist())
+    for number, tags in elements:
+        bad = [t for t in tags if t not in valid]
+        if bad:
+            raise MeshError(f"{path}: element {number} refers to node {bad[0]}, which the file does not have "
+                            f"(its nodes are numbered {int(nodes.min())}..{int(nodes.max())})")
+
+
+def _node_tags_v2(lines):
+    n = int(next(lines))
+    return np.array([int(next(lines).split()[0]) for _ in range(n)], np.int64)
+
+
+def _element_nodes_v2(lines):
+    out = []
+    for _ in range(int(next(lines))):
+        d = [int(v) for v in next(lines).split()]
+        out.append((d[0], d[3 + d[2]:]))
+    return out
+
+
+def _node_tags_v4(lines):
+    blocks = int(next(lines).split()[0])
+    tags = []
+    for _ in range(blocks):
+        k = int(next(lines).split()[3])
+        tags += [int(next(lines).split()[0]) for _ in range(k)]
+        for _ in range(k):
+            next(lines)
+    return np.array(tags, np.int64)
+
+
+def _element_nodes_v4(lines):
+    blocks = int(next(lines).split()[0])
+    out = []
+    for _ in range(blocks):
+        k = int(next(lines).split()[3])
+        for _ in range(k):
+            d = [int(v) for v in next(lines).split()]
+            out.append((d[0], d[1:]))
+    return out
 
 
 _TRI = ("triangle", "triangle6", "quad", "quad8", "quad9")
@@ -111,11 +199,16 @@ def from_meshio(m, source="<mesh>"):
     if volume:
         raise MeshError(f"{source}: a 3D mesh ({', '.join(sorted(volume))} cells); a 2D (x, y) mesh was expected")
     pts = np.asarray(m.points, float)
+    bad = ~np.all(np.isfinite(pts), axis=1)
+    if bad.any():
+        raise MeshError(f"{source}: node {int(np.argmax(bad)) + 1} has a non-finite coordinate "
+                        f"({', '.join(f'{v:g}' for v in pts[np.argmax(bad)])})")
     if pts.shape[1] == 3:
         span = np.ptp(pts, axis=0)
         if span[2] > 1e-9 * max(span[0], span[1], 1e-300):
             raise MeshError(f"{source}: nodes are not in one plane z = const; a 2D (x, y) mesh was expected")
         pts = pts[:, :2]
+    _check_indices(m, len(pts), source)
     names = {name: int(dim) for name, (tag, dim) in getattr(m, "field_data", {}).items()}
     tri, tri_owner, lines = _cells(m, names)
     if len(tri) == 0:
@@ -131,6 +224,21 @@ def from_meshio(m, source="<mesh>"):
     t = new[tri]
     lines = {k: new[v] for k, v in lines.items()}
     return FEMesh(p, t, surfaces, lines, source)
+
+
+def _check_indices(m, n_points, source):
+    """Every cell's node indices lie in [0, n_points): a negative or too large index names its element."""
+    for c in m.cells:
+        data = np.asarray(c.data)
+        if data.size == 0:
+            continue
+        if not np.issubdtype(data.dtype, np.integer):
+            raise MeshError(f"{source}: the {c.type} cells have non-integer node indices")
+        bad = (data < 0) | (data >= n_points)
+        if bad.any():
+            row = int(np.flatnonzero(bad.any(axis=1))[0])
+            raise MeshError(f"{source}: a {c.type} element (number {row + 1} of its block) refers to node "
+                            f"{int(data[row][bad[row]][0]) + 1}, but the file has nodes 1..{n_points}")
 
 
 def _cells(m, names):
