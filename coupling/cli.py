@@ -3,7 +3,6 @@
 Exit status: 0 done, 2 bad input (one message on stderr, no traceback),
 3 no quasi-static state or accuracy missed, 4 numerical instability.
 """
-import argparse
 import json
 import sys
 import unicodedata
@@ -14,18 +13,46 @@ class InputError(Exception):
     """Bad input on the command line or in a scene: exit status 2."""
 
 
+#: the largest particle count a benchmark takes (beyond, the memory check speaks first anyway)
+MAX_BENCH_SIZE = 10**8
+
+
 def _int_list(text, name):
-    try:
-        values = [int(float(v)) for v in text.split(",") if v.strip()]
-    except ValueError:
-        raise InputError(f"{name}: expected comma-separated whole numbers, got {text!r}") from None
-    if not values or min(values) < 1:
-        raise InputError(f"{name}: expected positive whole numbers, got {text!r}")
+    """Comma-separated whole numbers in [1, MAX_BENCH_SIZE] (``1e5`` is taken, ``inf`` or ``1.5`` not)."""
+    values = []
+    for v in (t.strip() for t in text.split(",")):
+        if not v:
+            continue
+        try:
+            f = float(v)
+        except ValueError:
+            raise InputError(f"{name}: expected comma-separated whole numbers, got {text!r}") from None
+        if not (f == f and abs(f) < float("inf")) or f != int(f):
+            raise InputError(f"{name}: expected whole numbers, got {v!r}")
+        values.append(int(f))
+    if not values or min(values) < 1 or max(values) > MAX_BENCH_SIZE:
+        raise InputError(f"{name}: expected whole numbers from 1 to {MAX_BENCH_SIZE:.0e}, got {text!r}")
     return values
 
 
 BENCH_SIZES = {"dem": "4000,16000,64000,256000", "packing": "10000,100000,1000000", "tradeoff": "4000",
                "stability": "1000"}
+
+
+def _bench_memory(name, sizes):
+    """Refuse sizes whose runs need more memory than the machine has (before any work)."""
+    from dem.packing import BYTES_PER_DISC
+    from dem.resources import available_memory
+
+    from .plan import DEM_BYTES_PER_DISC, size_text
+
+    per_disc = {"dem": DEM_BYTES_PER_DISC, "packing": BYTES_PER_DISC}.get(name, max(BYTES_PER_DISC,
+                                                                                     DEM_BYTES_PER_DISC))
+    have = available_memory()
+    for n in sizes:
+        if n * per_disc > have:
+            raise InputError(f"--sizes: {n} discs need about {size_text(n * per_disc)} of memory; this machine "
+                             f"has {size_text(have)} available (at most about {int(have / per_disc)} discs)")
 
 
 def _bench(args):
@@ -37,10 +64,11 @@ def _bench(args):
     if args.threads is not None and not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
         raise InputError(f"--threads: expected 1..{numba.config.NUMBA_NUM_THREADS} "
                          f"(this machine's numba threads), got {args.threads}")
-    if args.steps is not None and args.steps < 1:
-        raise InputError(f"--steps: expected a positive number of steps, got {args.steps}")
-    if args.repeat < 1:
-        raise InputError(f"--repeat: expected a positive number of repetitions, got {args.repeat}")
+    if args.steps is not None and not 1 <= args.steps <= 10**9:
+        raise InputError(f"--steps: expected a number of steps from 1 to 1e9, got {args.steps}")
+    if not 1 <= args.repeat <= 1000:
+        raise InputError(f"--repeat: expected 1 to 1000 repetitions, got {args.repeat}")
+    _bench_memory(args.name, sizes)
     if args.threads is not None:
         numba.set_num_threads(args.threads)
     if args.name == "tradeoff":
@@ -53,29 +81,26 @@ def _bench(args):
             row = bench_dem(n, steps=args.steps, threads=args.threads, repeat=args.repeat)
         else:
             from .pack import bench_packing
-            row = bench_packing(n)
-        print(json.dumps(row), flush=True)
+            try:
+                row = bench_packing(n)
+            except ValueError as e:
+                raise InputError(f"--sizes: {e}") from None
+        print(json_line(row), flush=True)
     return 0
 
 
-PAPER_SQUARE = Path(__file__).resolve().parents[1] / "examples" / "paper_square.toml"
+def json_line(row):
+    """One JSON object on one line; a non-finite number is written as null (never a bare NaN)."""
+    from .output import jsonable
 
-
-def _out_dir(path):
-    """The folder ``path``, created; InputError naming --out if it cannot be."""
-    out = Path(path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as e:
-        raise InputError(f"--out: cannot create {out} ({e.strerror or e})") from None
-    return out
+    return json.dumps(jsonable(row), allow_nan=False)
 
 
 def _emit(rows, into, bar):
     """Print each row as a JSON line as it comes, keep it in ``into``, then close the progress bar."""
     for row in rows:
         into.append(row)
-        print(json.dumps(row), flush=True)
+        print(json_line(row), flush=True)
     bar.done()
 
 
@@ -84,24 +109,25 @@ def _tradeoff(args, sizes):
     import math
 
     from . import tradeoff
+    from .folder import output_folder
     from .progress import Progress
 
-    out = _out_dir(args.out or "out/tradeoff")
-    scene = args.scene or PAPER_SQUARE
-    base = tradeoff.load_scene(scene)
-    rows = []
-    for n in sizes:
-        # the mean radius that gives about n discs in the scene's zone (the square: 4 000 at 40.6 mm)
-        r = base["particles"]["mean_radius"] * math.sqrt(4060.0 / n) if args.scene is None else None
-        variants = tradeoff.VARIANTS if n <= 20000 else [v for v in tradeoff.VARIANTS
-                                                         if v[0] == "static" or v[2:] == ({}, None)]
-        bar = Progress(f"tradeoff {n}")
-        _emit(tradeoff.sweep(scene, kn=12.55e9 if args.scene is None else None,
-                             kt_kn=0.2386 if args.scene is None else None, variants=variants,
-                             mean_radius=r, progress=lambda k, m: bar.update(k / m)), rows, bar)
-    tradeoff.write_csv(out / "tradeoff.csv", rows)
-    tradeoff.plot(out / "tradeoff.png", rows)
-    print(f"wrote {out / 'tradeoff.csv'}, {out / 'tradeoff.png'}", file=sys.stderr)
+    scene = _load(args.scene) if args.scene else tradeoff.paper_square()
+    protect = [scene["path"]] if scene["path"] else []
+    with output_folder(args.out or "out/tradeoff", protect=protect, command="bench tradeoff") as stage:
+        rows = []
+        for n in sizes:
+            # the mean radius that gives about n discs in the scene's zone (the square: 4 000 at 40.6 mm)
+            r = scene["particles"]["mean_radius"] * math.sqrt(4060.0 / n) if args.scene is None else None
+            variants = tradeoff.VARIANTS if n <= 20000 else [v for v in tradeoff.VARIANTS
+                                                             if v[0] == "static" or v[2:] == ({}, None)]
+            bar = Progress(f"tradeoff {n}")
+            _emit(tradeoff.sweep(scene, kn=12.55e9 if args.scene is None else None,
+                                 kt_kn=0.2386 if args.scene is None else None, variants=variants,
+                                 mean_radius=r, progress=lambda k, m: bar.update(k / m)), rows, bar)
+        tradeoff.write_csv(stage / "tradeoff.csv", rows)
+        tradeoff.plot(stage / "tradeoff.png", rows)
+    print(f"wrote {args.out or 'out/tradeoff'}: tradeoff.csv, tradeoff.png", file=sys.stderr)
     return 0
 
 
@@ -110,40 +136,34 @@ def _stability(args, n):
     import math
 
     from . import tradeoff
+    from .folder import output_folder
     from .progress import Progress
 
-    out = _out_dir(args.out or "out/stability")
-    scene = tradeoff.load_scene(PAPER_SQUARE)
+    scene = tradeoff.paper_square()
     scene["particles"]["mean_radius"] *= math.sqrt(4060.0 / n)
     scene["install"]["relax_time"] = 3e-3
-    bar = Progress("stability")
-    rows = []
-    _emit(tradeoff.stability(scene, 12.55e9, 0.2386, progress=lambda k, m: bar.update(k / m)), rows, bar)
-    tradeoff.write_csv(out / "stability.csv", rows)
-    tradeoff.plot_stability(out / "stability.png", rows)
-    print(f"wrote {out / 'stability.csv'}, {out / 'stability.png'}", file=sys.stderr)
+    with output_folder(args.out or "out/stability", command="bench stability") as stage:
+        bar = Progress("stability")
+        rows = []
+        _emit(tradeoff.stability(scene, 12.55e9, 0.2386, progress=lambda k, m: bar.update(k / m)), rows, bar)
+        tradeoff.write_csv(stage / "stability.csv", rows)
+        tradeoff.plot_stability(stage / "stability.png", rows)
+    print(f"wrote {args.out or 'out/stability'}: stability.csv, stability.png", file=sys.stderr)
     return 0
 
 
 def _load(path):
-    from .scene import SceneError, load_scene
+    from .scene import load_scene
 
-    try:
-        return load_scene(path)
-    except SceneError as e:
-        raise InputError(str(e)) from None
+    return load_scene(path)
 
 
 def _pack(args):
-    from .output import OutputError
     from .pack import default_out, pack_scene, table1
 
     scene = _load(args.scene)
     out = Path(args.out) if args.out else default_out(scene)
-    try:
-        stats = pack_scene(scene, out)
-    except (ValueError, OutputError) as e:     # domain or radii refused; folder not writable
-        raise InputError(str(e)) from None
+    stats = pack_scene(scene, out)
     print(table1(stats, scene["name"]))
     for w in stats["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
@@ -152,68 +172,51 @@ def _pack(args):
 
 
 def _run(args):
-    from dem import TimeStepError
-    from .output import OutputError
-    from .run import RunFailed, exit_status, print_summary, run_scene
-    from .scene import SceneError
+    from .run import exit_status, print_summary, run_scene
 
     scene = _load(args.scene)
     out = Path(args.out) if args.out else Path("out") / scene["name"]
-    try:
-        report = run_scene(scene, out=out, progress=True)
-    except (SceneError, ValueError, OutputError, TimeStepError) as e:
-        raise InputError(str(e)) from None
-    except RunFailed as e:
-        print(f"insitu: numerical instability: {one_line(str(e))}", file=sys.stderr)
-        return 4
+    report = run_scene(scene, out=out, progress=True)
     print_summary(report, out)
     return exit_status(report)
 
 
 def _check(args):
     from .check import check_scene, format_check
-    from .scene import SceneError
 
-    scene = _load(args.scene)
-    try:
-        c = check_scene(scene, sample=not args.quick)
-    except (SceneError, ValueError) as e:
-        raise InputError(str(e)) from None
+    c = check_scene(_load(args.scene), sample=not args.quick)
     print(format_check(c))
     return 0
 
 
 def _relations(args):
     from dem import calibrate
+
+    from .folder import output_folder
     from .progress import Progress
 
-    out = _out_dir(args.out)
-    if args.regenerate:
-        bar = Progress("relations")
-        table = calibrate.regenerate(out / "micro_relations.json", progress=lambda k, n: bar.update(k / n))
-        bar.done(f"wrote {out / 'micro_relations.json'}")
-        table = calibrate.load_table(out / "micro_relations.json")
-    else:
-        table = calibrate.load_table()
-    calibrate.plot_relations(table, out / "micro_relations.png")
+    with output_folder(args.out, command="relations") as stage:
+        if args.regenerate:
+            bar = Progress("relations")
+            calibrate.regenerate(stage / "micro_relations.json", progress=lambda k, n: bar.update(k / n))
+            bar.done(f"wrote {Path(args.out) / 'micro_relations.json'}")
+            table = calibrate.load_table(stage / "micro_relations.json")
+        else:
+            table = calibrate.load_table()
+        calibrate.plot_relations(table, stage / "micro_relations.png")
     lo, hi = calibrate.reachable_nu(table)
-    print(f"E/kn and nu against kt/kn: {out / 'micro_relations.png'}; reachable nu [{lo:.4f}, {hi:.4f}]")
+    print(f"E/kn and nu against kt/kn: {Path(args.out) / 'micro_relations.png'}; reachable nu [{lo:.4f}, {hi:.4f}]")
     return 0
 
 
 def _export(args):
     from .export import export_lammps
-    from .output import OutputError
-    from .scene import SceneError
 
     if args.engine != "lammps":
         raise InputError(f"export: unknown engine {args.engine!r} (available: lammps)")
     scene = _load(args.scene)
     out = Path(args.out) if args.out else Path("out") / f"{scene['name']}-lammps"
-    try:
-        meta = export_lammps(scene, out, progress=True)
-    except (SceneError, ValueError, OutputError) as e:
-        raise InputError(str(e)) from None
+    meta = export_lammps(scene, out, progress=True)
     for w in meta["warnings"]:
         print(f"warning: {w}", file=sys.stderr)
     print(f"wrote {out}/in.insitu and {out}/data.insitu ({meta['n_particles']} discs, strategy "
@@ -223,21 +226,22 @@ def _export(args):
 
 
 def _compare(args):
-    from .lammps_results import ResultsError, compare
+    from .lammps_results import compare
 
     if args.engine != "lammps":
         raise InputError(f"compare: unknown engine {args.engine!r} (available: lammps)")
-    try:
-        stats = compare(args.folder)
-    except ResultsError as e:
-        raise InputError(str(e)) from None
-    print(json.dumps(stats))
+    print(json_line(compare(args.folder)))
     return 0
 
 
 def build_parser():
+    import argparse
+
+    from . import __version__
+
     p = argparse.ArgumentParser(prog="insitu", description=(
         "Virgin-stress installation in DEM subdomains of continuum rock models."))
+    p.add_argument("--version", action="version", version=f"insitu {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="install the virgin stress of a scene: pack, load, relax, calibrate, report")
     r.add_argument("scene", help="scene file (TOML)")
@@ -337,21 +341,45 @@ def _signal_behind(error):
     return None
 
 
+def _input_errors():
+    """The exception types that mean bad input (exit 2): named by the message, shown without a traceback."""
+    from dem import TimeStepError
+
+    from .folder import OutputError
+    from .lammps_results import ResultsError
+    from .scene import SceneError
+    return (InputError, SceneError, OutputError, ResultsError, TimeStepError, ValueError)
+
+
+def _dispatch(args):
+    """Run the command; bad input of any layer becomes InputError, an instability RunFailed (exit 4)."""
+    from .run import RunFailed
+
+    try:
+        return args.func(args)
+    except RunFailed as e:
+        print(f"insitu: numerical instability: {one_line(str(e))}", file=sys.stderr)
+        return 4
+    except _input_errors() as e:
+        raise InputError(str(e)) from None
+
+
 def main(argv=None):
+    """The ``insitu`` command: exit status 0 done, 2 bad input, 3 not converged, 4 instability,
+    130 Ctrl-C, 143 SIGTERM (one line on stderr, never a traceback)."""
     import signal
 
-    parser = build_parser()
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as e:      # argparse already printed its message; usage errors are exit 2
-        return int(e.code) if e.code is not None else 2
     try:
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     except ValueError:               # not the main thread (an embedding application): leave SIGTERM alone
         previous = None
     hook, sys.unraisablehook = sys.unraisablehook, _retry_swallowed_signal
     try:
-        return args.func(args)
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as e:      # argparse already printed its message (or --version); usage errors are 2
+            return int(e.code) if isinstance(e.code, int) else (0 if e.code is None else 2)
+        return _dispatch(args)
     except InputError as e:
         print(f"insitu: {one_line(str(e))}", file=sys.stderr)
         return 2

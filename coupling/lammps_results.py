@@ -29,14 +29,34 @@ class ResultsError(ValueError):
     """A LAMMPS result folder that cannot be read (names the file and what is wrong)."""
 
 
-def read_dump(path):
-    """The last snapshot of a LAMMPS ``dump custom`` text file, as ``{column: array}``, sorted by id."""
+def _lines(path):
+    """The text lines of a file LAMMPS wrote; ResultsError for a missing, binary or non-regular file."""
+    import stat
+
     path = Path(path)
     try:
-        lines = path.read_text().splitlines()
+        if not stat.S_ISREG(path.stat().st_mode):
+            raise ResultsError(f"{path}: not a regular file")
+        return path.read_text(encoding="utf-8").splitlines()
+    except UnicodeDecodeError:
+        raise ResultsError(f"{path}: not a text file (binary data); expected what LAMMPS wrote") from None
     except OSError as e:
         raise ResultsError(f"{path}: cannot read ({e.strerror or e}); run 'lmp -in in.insitu' in "
                            f"{path.parent} first") from None
+
+
+def _finite(path, data):
+    if not np.all(np.isfinite(data)):
+        row = int(np.flatnonzero(~np.all(np.isfinite(data.reshape(len(data), -1)), axis=1))[0])
+        raise ResultsError(f"{path}: a non-finite value (NaN or inf) in row {row + 1} of the last snapshot: "
+                           "the LAMMPS run diverged")
+    return data
+
+
+def read_dump(path):
+    """The last snapshot of a LAMMPS ``dump custom`` text file, as ``{column: array}``, sorted by id."""
+    path = Path(path)
+    lines = _lines(path)
     starts = [k for k, ln in enumerate(lines) if ln.startswith("ITEM: TIMESTEP")]
     if not starts:
         raise ResultsError(f"{path}: not a LAMMPS dump (no 'ITEM: TIMESTEP' line)")
@@ -57,6 +77,7 @@ def read_dump(path):
         raise ResultsError(f"{path}: a row of the last snapshot is not {len(names)} numbers") from None
     if data.ndim != 2 or data.shape[1] != len(names):
         raise ResultsError(f"{path}: rows of the last snapshot do not have {len(names)} columns")
+    _finite(path, data)
     missing = [c for c in COLUMNS if c not in names]
     if missing:
         raise ResultsError(f"{path}: columns {missing} missing (found {names})")
@@ -69,11 +90,7 @@ def read_dump(path):
 def read_bonds(path, n):
     """Bonds (0-based i, j) and the force on i [N/m] from the ``bonds.dump`` local dump."""
     path = Path(path)
-    try:
-        lines = path.read_text().splitlines()
-    except OSError as e:
-        raise ResultsError(f"{path}: cannot read ({e.strerror or e}); run 'lmp -in in.insitu' in "
-                           f"{path.parent} first") from None
+    lines = _lines(path)
     starts = [k for k, ln in enumerate(lines) if ln.startswith("ITEM: TIMESTEP")]
     if not starts:
         raise ResultsError(f"{path}: not a LAMMPS local dump (no 'ITEM: TIMESTEP' line)")
@@ -86,6 +103,7 @@ def read_bonds(path, n):
         raise ResultsError(f"{path}: truncated or malformed after line {starts[-1] + 1}") from None
     if len(data) != m:
         raise ResultsError(f"{path}: {m} bonds announced, {len(data)} rows found (truncated?)")
+    _finite(path, data)
     i, j = data[:, 0].astype(np.int64) - 1, data[:, 1].astype(np.int64) - 1
     if m and (min(i.min(), j.min()) < 0 or max(i.max(), j.max()) >= n):
         raise ResultsError(f"{path}: a bond refers to an atom outside 1..{n}")
@@ -104,8 +122,8 @@ def contact_micro_stress(x, r, i, j, force):
 def read_wall_time(path):
     """(seconds in the runs' loops, MPI ranks) from a LAMMPS log; (None, None) without one."""
     try:
-        text = Path(path).read_text()
-    except OSError:
+        text = "\n".join(_lines(path))
+    except ResultsError:
         return None, None
     loops = re.findall(r"Loop time of ([0-9.eE+-]+) on (\d+) procs", text)
     if not loops:
@@ -115,26 +133,34 @@ def read_wall_time(path):
 
 def _load_json(path):
     try:
-        meta = json.loads(Path(path).read_text())
-    except OSError as e:
-        raise ResultsError(f"{path}: cannot read ({e.strerror or e}); is this an 'insitu export "
-                           f"lammps' folder?") from None
-    except json.JSONDecodeError as e:
-        raise ResultsError(f"{path}: not valid JSON (line {e.lineno}: {e.msg})") from None
+        meta = json.loads("\n".join(_lines(path)))
+    except ResultsError as e:
+        raise ResultsError(f"{e}; is this an 'insitu export lammps' folder?") from None
+    except (json.JSONDecodeError, RecursionError) as e:
+        raise ResultsError(f"{path}: not valid JSON ({e})") from None
     if not isinstance(meta, dict) or meta.get("schema") != SCHEMA:
         raise ResultsError(f"{path}: schema {meta.get('schema') if isinstance(meta, dict) else None!r}, "
                            f"expected {SCHEMA!r}")
+    for key, kind in (("n_particles", int), ("rve_radius", float), ("relax_ratio", float), ("insitu", dict)):
+        if not isinstance(meta.get(key), (kind, int) if kind is float else kind) or isinstance(meta.get(key), bool):
+            raise ResultsError(f"{path}: {key}: missing or not a {kind.__name__}")
+    try:
+        [float(meta["insitu"]["averaged"][c]["mean"]) for c in ("sxx", "syy", "sxy")]
+    except (KeyError, TypeError, ValueError):
+        raise ResultsError(f"{path}: insitu.averaged: expected insitu's averaged means (sxx, syy, sxy)") from None
     return meta
 
 
 def _load_npz(path, n):
+    import zipfile
+
     try:
-        with np.load(path) as z:
+        with np.load(path, allow_pickle=False) as z:
             side = {k: z[k] for k in ("r", "held", "target", "loops", "loop_sizes")}
-    except (OSError, ValueError) as e:
-        raise ResultsError(f"{path}: cannot read ({e})") from None
     except KeyError as e:
         raise ResultsError(f"{path}: array {e} missing") from None
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as e:
+        raise ResultsError(f"{path}: cannot read ({type(e).__name__}: {e})") from None
     if len(side["r"]) != n:
         raise ResultsError(f"{path}: {len(side['r'])} particles, insitu_lammps.json says {n}")
     bounds = np.cumsum(side["loop_sizes"])[:-1]
