@@ -26,24 +26,25 @@ def _save(dataset, path, arrays):
     return save(dataset, path, {k: u for k, (_, u) in arrays.items()})
 
 
-def particles(path, x, r, *, velocity=None, micro=None, averaged=None, boundary=None, stage=""):
+def particles(path, x, r, *, velocity=None, micro=None, averaged=None, boundary=None, stage="", nu=None):
     """One particle state as ``.vtp``: ``id``, ``radius``, ``velocity``, ``micro_stress``,
-    ``averaged_stress`` (3x3), ``boundary`` (1 for supported particles)."""
+    ``averaged_stress`` (3x3; with ``nu``, ZZ is the plane-strain ``nu (sxx + syy)`` of the rock mass),
+    ``boundary`` (1 for supported particles)."""
     import pyvista as pv
 
     n = len(r)
     poly = pv.PolyData(vector3(x))
     arrays = {"id": (np.arange(n, dtype=np.int64), "-"), "radius": (np.asarray(r, float), "m"),
               "velocity": (vector3(np.zeros((n, 2)) if velocity is None else velocity), "m/s"),
-              "micro_stress": (tensor9(np.zeros((n, 3)) if micro is None else micro), "Pa"),
-              "averaged_stress": (tensor9(np.zeros((n, 3)) if averaged is None else averaged), "Pa"),
+              "micro_stress": (tensor9(np.zeros((n, 3)) if micro is None else micro, nu), "Pa"),
+              "averaged_stress": (tensor9(np.zeros((n, 3)) if averaged is None else averaged, nu), "Pa"),
               "boundary": (np.zeros(n, np.int8) if boundary is None else np.asarray(boundary, np.int8), "-")}
     _attach(poly.point_data, arrays)
     poly.field_data["stage"] = np.array([stage])
     return _save(poly, path, arrays)
 
 
-def particle_series(folder, states, name="particles"):
+def particle_series(folder, states, name="particles", nu=None):
     """``name.pvd`` and one ``name_NNN.vtp`` per state (dicts of :func:`particles`' arguments).
 
     The timestep is the state's index; its ``stage`` (e.g. ``run 2 relaxed``)
@@ -55,7 +56,7 @@ def particle_series(folder, states, name="particles"):
     coll = ET.SubElement(root, "Collection")
     for k, st in enumerate(states):
         fname = f"{name}_{k:03d}.vtp"
-        particles(folder / fname, **st)
+        particles(folder / fname, nu=nu, **st)
         ET.SubElement(coll, "DataSet", timestep=str(k), group="", part="0", file=fname,
                       name=st.get("stage", ""))
     path = folder / f"{name}.pvd"

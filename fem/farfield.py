@@ -427,13 +427,15 @@ class FarField:
             np.add.at(wsum, self.mesh.t[:, k], area)
         return acc / wsum[:, None]
 
-    def write_vtu(self, path):
+    def write_vtu(self, path, extra=None):
         """Write ``path`` (.vtu) for ParaView, and the Gauss points beside it as ``<stem>_gauss.vtu``.
 
         Point data: ``displacement`` (3-vector, zeros for an assigned stress)
         [m] and ``stress`` (nodal projection, 3x3 tensor, components ``XX``
-        ... ``ZZ``) [Pa]; cell data: ``group`` (index into the field data
-        ``groups``, -1 for none) and ``stress`` (element centroid). The
+        ... ``ZZ``, ``ZZ`` the plane-strain ``nu (sxx + syy)``) [Pa], and any
+        ``extra`` ``{name: ((n_vertices, k) values, unit)}``; cell data:
+        ``group`` (index into the field data ``groups``, -1 for none) and
+        ``element_stress`` (element centroid). The
         Gauss-point file has ``stress`` and ``weight`` [m^2] at each
         quadrature point. Units are in the field data ``units``. Each file is
         written under a temporary name and renamed.
@@ -451,14 +453,17 @@ class FarField:
             centre = self.solution.corner_stress.mean(axis=1)
         grid = pv.UnstructuredGrid({pv.CellType.TRIANGLE: self.mesh.t.astype(np.int64)}, pts)
         put(grid.point_data, "displacement", disp)
-        put(grid.point_data, "stress", tensor9(self.nodal_stress()))
+        put(grid.point_data, "stress", tensor9(self.nodal_stress(), self.nu))
         grid.cell_data["group"] = self.mesh.group_of_element().astype(np.int32)
-        put(grid.cell_data, "stress", tensor9(centre))
+        put(grid.cell_data, "element_stress", tensor9(centre, self.nu))
         grid.field_data["groups"] = np.array(list(self.mesh.surfaces))
-        save(grid, path, {"displacement": "m", "stress": "Pa", "group": "-"})
+        for name, values in (extra or {}).items():
+            put(grid.point_data, name, values[0])
+        save(grid, path, {"displacement": "m", "stress": "Pa", "element_stress": "Pa", "group": "-",
+                          **{name: unit for name, (_, unit) in (extra or {}).items()}})
         xy, w, st = self.gauss_points()
         cloud = pv.PolyData(np.column_stack([xy, np.zeros(len(w))])).cast_to_unstructured_grid()
-        put(cloud.point_data, "stress", tensor9(st))
+        put(cloud.point_data, "stress", tensor9(st, self.nu))
         cloud.point_data["weight"] = w
         save(cloud, path.with_name(path.stem + "_gauss.vtu"), {"stress": "Pa", "weight": "m^2"})
         return path

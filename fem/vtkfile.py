@@ -15,11 +15,18 @@ TENSOR = ("XX", "XY", "XZ", "YX", "YY", "YZ", "ZX", "ZY", "ZZ")
 VECTOR = ("X", "Y", "Z")
 
 
-def tensor9(s):
-    """(n, 9) row-major 3x3 tensors of plane stresses ``(sxx, syy, sxy)`` [Pa] (szz = 0)."""
+def tensor9(s, nu=None):
+    """(n, 9) row-major 3x3 tensors of plane stresses ``(sxx, syy, sxy)`` [Pa].
+
+    ``nu`` given: ``szz = nu (sxx + syy)``, the out-of-plane stress of plane
+    strain (what ParaView's von Mises and principal-stress filters need);
+    without it ``szz = 0``.
+    """
     s = np.asarray(s, float).reshape(-1, 3)
     out = np.zeros((len(s), 9))
     out[:, 0], out[:, 4], out[:, 1], out[:, 3] = s[:, 0], s[:, 1], s[:, 2], s[:, 2]
+    if nu is not None:
+        out[:, 8] = float(nu) * (s[:, 0] + s[:, 1])
     return out
 
 
