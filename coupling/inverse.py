@@ -16,7 +16,6 @@ of the target stress, ``eps = D^-1 sigma``; its displacement ``u`` with
   discretisation.
 """
 import numpy as np
-import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 from skfem import Basis, BilinearForm, ElementTriP2, ElementVector, LinearForm, asm
 from skfem.helpers import ddot, sym_grad
@@ -155,11 +154,16 @@ def _integrate(basis, stress_at, E, nu):
 
     K = asm(a, basis)
     f = asm(b, basis, eps=eps)
+    # the misfit does not change under a rigid motion: pin three DOFs (a sparse SPD solve; constraint rows
+    # with every DOF in them would fill the factorisation), then take out the rigid motion that makes the
+    # mean displacement and the mean rotation zero
+    pinned = _pinned_dofs(basis)
+    free = np.setdiff1d(np.arange(basis.N), pinned)
+    u = np.zeros(basis.N)
+    u[free] = spsolve(K[free][:, free].tocsc(), f[free])
     C = np.vstack([asm(mean_x, basis), asm(mean_y, basis), asm(mean_rot, basis)])
-    scale = abs(K.diagonal()).max()
-    big = sp.bmat([[K, sp.csr_matrix(C.T) * scale], [sp.csr_matrix(C) * scale, None]]).tocsc()
-    sol = spsolve(big, np.concatenate([f, np.zeros(3)]))
-    u = sol[: basis.N]
+    R = _rigid_modes(basis)
+    u -= R @ np.linalg.solve(C @ R, C @ u)
     # incompatibility: the misfit left over, relative to the strain field (L2 norms)
     g = basis.interpolate(u).grad
     e_u = 0.5 * (g + np.swapaxes(g, 0, 1))
@@ -167,6 +171,32 @@ def _integrate(basis, stress_at, E, nu):
     misfit = np.sqrt(np.sum(np.sum((e_u - eps) ** 2, axis=(0, 1)) * dx))
     size = np.sqrt(np.sum(np.sum(eps**2, axis=(0, 1)) * dx))
     return u, float(misfit / size) if size > 0 else 0.0
+
+
+def _rigid_modes(basis):
+    """(N, 3) the translations x, y and the rotation about the centroid, as DOF vectors of the vector basis."""
+    xy = basis.doflocs                                   # (2, N): where each DOF sits
+    c = xy.mean(axis=1, keepdims=True)
+    is_x = np.zeros(basis.N, bool)
+    is_x[basis.nodal_dofs[0]] = True
+    if basis.facet_dofs.size:
+        is_x[basis.facet_dofs[0]] = True
+    R = np.zeros((basis.N, 3))
+    R[is_x, 0] = 1.0
+    R[~is_x, 1] = 1.0
+    R[is_x, 2] = -(xy[1, is_x] - c[1, 0])
+    R[~is_x, 2] = xy[0, ~is_x] - c[0, 0]
+    return R
+
+
+def _pinned_dofs(basis):
+    """Three DOFs that hold the mesh against rigid motion: a vertex both ways, the farthest one across."""
+    p = basis.mesh.p
+    a = int(np.argmin(np.sum((p - p.mean(axis=1, keepdims=True)) ** 2, axis=0)))
+    b = int(np.argmax(np.sum((p - p[:, [a]]) ** 2, axis=0)))
+    across = 1 if abs(p[0, b] - p[0, a]) >= abs(p[1, b] - p[1, a]) else 0
+    d = basis.nodal_dofs
+    return np.array([d[0, a], d[1, a], d[across, b]], np.int64)
 
 
 def displacement_map(target, loops, E, nu, x0, size):
