@@ -29,7 +29,7 @@ show). K2 and mu are the least-squares fit of ``sigma = K2 tr(eps) I +
 
 The table of these relations for the packings of :func:`dem.packing.pack`
 ships as ``dem/data/micro_relations.json``; :func:`regenerate` recomputes it,
-:func:`first_guess` inverts it and :func:`plot_relations` draws it (the
+:func:`first_guess` inverts it and :func:`coupling.report.plots.relations` draws it (the
 reference paper's Fig. 9).
 """
 import datetime
@@ -47,14 +47,16 @@ from scipy.optimize import brentq
 from . import stress
 from .assembly import Assembly
 from .bonds import bond
-from .geometry import circle_polygon_area, polygon_area
+from geometry import polygon_area
+
+from .geometry import circle_polygon_area
 from .law import ContactLaw
 from .packing import pack
 from .static import StaticSystem, static_pair_forces
 
 __all__ = ["STRAIN_CASES", "TABLE_KT_KN", "TABLE_SEEDS", "lattice_moduli", "plane_strain_constants",
            "square_packing", "measure_moduli", "relations", "regenerate", "load_table",
-           "reachable_nu", "first_guess", "plot_relations"]
+           "reachable_nu", "first_guess", "table_arrays"]
 
 #: imposed strains [eps_xx, eps_yy, eps_xy] per unit strain magnitude
 STRAIN_CASES = {
@@ -335,7 +337,7 @@ def relations(kt_kn_values=TABLE_KT_KN, n_discs=4000, seeds=TABLE_SEEDS, cv=0.25
         ``packings``: per seed ``n_particles``, ``porosity``,
         ``coordination_number``, ``rattler_fraction``, ``radius_cv``.
     """
-    from .packing_quality import packing_statistics
+    from .packing.quality import packing_statistics
     kt = [float(k) for k in kt_kn_values]
     if not kt or any(k < 0 for k in kt) or any(b <= a for a, b in zip(kt, kt[1:])):
         raise ValueError(f"kt_kn_values: expected increasing ratios >= 0, got {kt_kn_values!r}")
@@ -441,10 +443,11 @@ def load_table(path=None):
     table = json.loads(text)
     if table.get("schema") != SCHEMA:
         raise ValueError(f"table: expected schema {SCHEMA!r}, got {table.get('schema')!r}")
-    return _as_arrays(table)
+    return table_arrays(table)
 
 
-def _as_arrays(table):
+def table_arrays(table):
+    """A relations table (:func:`load_table`) with its lists as numpy arrays."""
     out = dict(table)
     out["kt_kn"] = np.asarray(table["kt_kn"], dtype=float)
     for key in ("E_over_kn", "nu", "K2_over_kn", "mu_over_kn", "fit_residual"):
@@ -455,7 +458,7 @@ def _as_arrays(table):
 
 # -------------------------------------------------------------- inversion
 def _curves(table):
-    t = load_table() if table is None else _as_arrays(table)
+    t = load_table() if table is None else table_arrays(table)
     kt, nu, e = t["kt_kn"], t["nu"]["mean"], t["E_over_kn"]["mean"]
     if np.any(np.diff(nu) >= 0):
         k = int(np.argmax(np.diff(nu) >= 0))
@@ -518,40 +521,3 @@ def first_guess(E, nu, table=None):
 
 
 # ---------------------------------------------------------------- picture
-def plot_relations(table, path, reference=True):
-    """E/kn and nu against kt/kn with error bars over seeds (the paper's Fig. 9), as PNG.
-
-    Parameters
-    ----------
-    table : dict
-        From :func:`relations` or :func:`load_table`.
-    path : str or os.PathLike
-        PNG file to write.
-    reference : bool
-        Also draw the hexagonal lattice's closed form and the paper's quoted
-        point (kt/kn = 0.2: E/kn = 1.03, nu = 0.19).
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    t = _as_arrays(table)
-    kt = t["kt_kn"]
-    fig = Figure(figsize=(9.0, 3.8), dpi=120)
-    FigureCanvasAgg(fig)
-    fine = np.linspace(kt.min(), kt.max(), 200)
-    lattice = lattice_moduli(fine)
-    for k, (key, label) in enumerate((("E_over_kn", "E / k_n"), ("nu", "ν (plane strain)"))):
-        ax = fig.add_subplot(1, 2, k + 1)
-        ax.errorbar(kt, t[key]["mean"], yerr=t[key]["std"], fmt="o-", ms=3, capsize=2,
-                    label=f"packings ({len(t[key]['per_seed'])} seeds)")
-        if reference:
-            ax.plot(fine, lattice[key], "--", color="0.5", label="hexagonal lattice")
-            ax.plot([0.2], [1.03 if key == "E_over_kn" else 0.19], "s", color="C3",
-                    label="Rojek et al. 2013, Fig. 9")
-        ax.set_xlabel("k_t / k_n")
-        ax.set_ylabel(label)
-        ax.set_title(("(a) Young's modulus", "(b) Poisson's ratio")[k])
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)

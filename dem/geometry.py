@@ -1,4 +1,4 @@
-"""Exact areas of discs, lenses and polygons in the plane.
+"""Exact areas of discs and lenses, and of discs cut by polygons (the RVE averages).
 
 A domain is given as ``loops = [outer, hole1, hole2, ...]``: a list of
 (m, 2) arrays of vertices [m], each a closed loop whose last vertex is not
@@ -14,61 +14,16 @@ R^2 angle / 2) and one piece inside (a triangle, cross(a, b) / 2).
 import numba
 import numpy as np
 
+from geometry import as_loop, as_loops
+
 __all__ = [
-    "polygon_area",
     "lens_area",
     "circle_polygon_area",
     "circle_polygon_area_kernel",
     "circle_polygon_area_reference",
     "circle_domain_area",
-    "domain_area",
-    "point_in_domain",
-    "boundary_distance",
+    "boundary_samples",
 ]
-
-
-# --------------------------------------------------------------- polygons
-def _loop(poly, name="poly"):
-    """Return ``poly`` as a contiguous, writable (m, 2) float array; check its shape."""
-    p = np.require(np.asarray(poly, dtype=float), requirements=["C", "W"])
-    if p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 3:
-        raise ValueError(f"{name}: expected an (m, 2) array with m >= 3 vertices, "
-                         f"got shape {p.shape}")
-    return p
-
-
-def polygon_area(poly):
-    """Signed area of a closed polygon (shoelace formula).
-
-    Parameters
-    ----------
-    poly : (m, 2) array_like
-        Vertices [m]; the loop closes from the last vertex back to the first
-        (do not repeat the first vertex).
-
-    Returns
-    -------
-    float
-        Area [m^2], positive for a counter-clockwise loop, negative for a
-        clockwise one.
-    """
-    p = _loop(poly)
-    q = np.roll(p, -1, axis=0)
-    return 0.5 * float(np.sum(p[:, 0] * q[:, 1] - q[:, 0] * p[:, 1]))
-
-
-def domain_area(loops):
-    """Area of a domain ``[outer, holes...]`` [m^2] (orientation ignored)."""
-    loops = _loops(loops)
-    return abs(polygon_area(loops[0])) - sum(abs(polygon_area(h)) for h in loops[1:])
-
-
-def _loops(loops):
-    if isinstance(loops, np.ndarray) and loops.ndim == 2:
-        loops = [loops]
-    if len(loops) == 0:
-        raise ValueError("loops: expected [outer, hole, ...], got an empty list")
-    return [_loop(p, f"loops[{k}]") for k, p in enumerate(loops)]
 
 
 # ----------------------------------------------------------------- lenses
@@ -237,7 +192,7 @@ def circle_polygon_area(centres, radius, poly):
         the sum over edges, e.g. for a circle clear of the polygon) exactly 0.
     """
     c, rad = _circles(centres, radius)
-    return _drop_roundoff(circle_polygon_area_kernel(c, rad, _loop(poly)), rad)
+    return _drop_roundoff(circle_polygon_area_kernel(c, rad, as_loop(poly)), rad)
 
 
 def _drop_roundoff(area, rad):
@@ -262,79 +217,12 @@ def circle_domain_area(centres, radius, loops):
         ``area(circle ∩ outer) - sum(area(circle ∩ hole))`` [m^2]; below
         ``1e-12 pi R^2`` exactly 0.
     """
-    loops = _loops(loops)
+    loops = as_loops(loops)
     c, rad = _circles(centres, radius)
     area = circle_polygon_area_kernel(c, rad, loops[0])
     for hole in loops[1:]:
         area = area - circle_polygon_area_kernel(c, rad, hole)
     return _drop_roundoff(area, rad)
-
-
-# ---------------------------------------------------- points and domains
-def _edges(loops):
-    """All edges (a, b) of all loops as two (e, 2) arrays."""
-    a = np.concatenate(loops)
-    b = np.concatenate([np.roll(p, -1, axis=0) for p in loops])
-    return a, b
-
-
-def point_in_domain(points, loops):
-    """Whether points lie inside a domain ``[outer, holes...]``.
-
-    Even-odd rule (ray crossing to +x) over the edges of all loops, so a
-    point inside a hole is outside. Points exactly on an edge may fall on
-    either side.
-
-    Parameters
-    ----------
-    points : (n, 2) array_like
-        Points [m].
-    loops : list of (m, 2) array_like
-        ``[outer, hole1, ...]``.
-
-    Returns
-    -------
-    (n,) bool ndarray
-    """
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    px, py = pts[:, 0], pts[:, 1]
-    inside = np.zeros(len(pts), dtype=bool)
-    for a, b in zip(*_edges(_loops(loops))):
-        if a[1] == b[1]:
-            continue
-        straddle = (a[1] > py) != (b[1] > py)
-        x_cross = a[0] + (py - a[1]) * (b[0] - a[0]) / (b[1] - a[1])
-        inside ^= straddle & (px < x_cross)
-    return inside
-
-
-def boundary_distance(points, loops):
-    """Distance from points to the nearest edge of any loop [m].
-
-    Parameters
-    ----------
-    points : (n, 2) array_like
-        Points [m].
-    loops : list of (m, 2) array_like
-        ``[outer, hole1, ...]``.
-
-    Returns
-    -------
-    (n,) ndarray
-        Unsigned distance [m] (inside or outside alike).
-    """
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    px, py = pts[:, 0], pts[:, 1]
-    best = np.full(len(pts), np.inf)
-    for a, b in zip(*_edges(_loops(loops))):
-        ex, ey = b - a
-        ee = ex * ex + ey * ey
-        dx, dy = px - a[0], py - a[1]
-        t = np.clip((dx * ex + dy * ey) / ee, 0.0, 1.0) if ee > 0 else 0.0
-        dx -= t * ex
-        dy -= t * ey
-        np.minimum(best, dx * dx + dy * dy, out=best)
-    return np.sqrt(best)
 
 
 def boundary_samples(loops, spacing):

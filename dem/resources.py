@@ -19,3 +19,8 @@ def available_memory():
         return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (ValueError, OSError, AttributeError):
         return 8 * 2**30
+
+
+def size_text(b):
+    """Bytes as ``"1.5 GB"`` or ``"320 MB"`` (binary units)."""
+    return f"{b / 2**30:.3g} GB" if b >= 2**30 else f"{b / 2**20:.3g} MB"

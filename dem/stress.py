@@ -10,11 +10,15 @@ Tension positive, SI. Discs are cylinders of unit thickness, so a stress
 * RVE average at a point (Eq. 28):
   ``sigma_bar = (1/|RVE ∩ Ω|) sum_p sigma_p |disc_p ∩ RVE|``.
 """
+from dataclasses import dataclass
+
 import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
-from dem.geometry import boundary_distance, circle_domain_area, lens_area, point_in_domain
+from geometry import boundary_distance, points_in_domain
+
+from .geometry import circle_domain_area, lens_area
 
 __all__ = [
     "pair_csr",
@@ -338,6 +342,42 @@ def _summary(v):
             "min": float(np.min(v)), "max": float(np.max(v))}
 
 
+@dataclass(frozen=True)
+class Spread:
+    """Mean, standard deviation (ddof 0), min and max of stresses per component (sxx, syy, sxy) [Pa].
+
+    Each attribute is a (3,) array; ``cv = std / |mean|`` (NaN where the mean is 0).
+    """
+
+    mean: np.ndarray
+    std: np.ndarray
+    min: np.ndarray
+    max: np.ndarray
+
+    @classmethod
+    def of(cls, values):
+        """The spread of (n, 3) Voigt stresses or (n, 2, 2) tensors (NaN entries not skipped)."""
+        v = np.asarray(values, dtype=float)
+        if v.ndim == 3:
+            v = voigt(v)
+        if v.ndim != 2 or v.shape[1] != 3:
+            raise ValueError(f"values: expected (n, 3) or (n, 2, 2), got {v.shape}")
+        cols = [v[:, j] for j in range(3)]
+        return cls(*(np.array([float(f(c)) for c in cols]) for f in (np.mean, np.std, np.min, np.max)))
+
+    @property
+    def cv(self):
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(self.mean != 0, self.std / np.abs(self.mean), np.nan)
+
+    def as_dict(self):
+        """``{"sxx": {"mean", "std", "cv", "min", "max"}, ...}`` as plain floats (cv None where the mean is 0)."""
+        return {name: {"mean": float(self.mean[j]), "std": float(self.std[j]),
+                       "cv": float(self.std[j]) / abs(float(self.mean[j])) if self.mean[j] != 0 else None,
+                       "min": float(self.min[j]), "max": float(self.max[j])}
+                for j, name in enumerate(COMPONENTS)}
+
+
 def statistics(values):
     """Mean, standard deviation, CV, min and max, as plain Python floats.
 
@@ -363,7 +403,7 @@ def statistics(values):
         return _summary(v)
     if v.ndim != 2 or v.shape[1] != 3:
         raise ValueError(f"values: expected (n,), (n, 3) or (n, 2, 2), got {v.shape}")
-    return {name: _summary(v[:, j]) for j, name in enumerate(COMPONENTS)}
+    return Spread.of(v).as_dict()
 
 
 def interior_mask(x, loops, distance):
@@ -382,4 +422,4 @@ def interior_mask(x, loops, distance):
     -------
     (n,) bool ndarray
     """
-    return point_in_domain(x, loops) & (boundary_distance(x, loops) > distance)
+    return points_in_domain(x, loops) & (boundary_distance(x, loops) > distance)

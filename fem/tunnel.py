@@ -16,6 +16,8 @@ from pathlib import Path
 import gmsh
 import numpy as np
 
+from geometry import is_simple, points_in_domain
+
 #: physical group name -> (dimension, tag) written to the .msh file
 PHYSICAL_GROUPS = {
     "rock": (2, 1), "dem": (2, 2), "tunnel": (2, 3),
@@ -271,7 +273,7 @@ def _checked_polygon(dem_polygon, p):
     edges = np.roll(poly, -1, axis=0) - poly
     if np.any(np.hypot(edges[:, 0], edges[:, 1]) == 0.0):
         raise ValueError("dem_polygon has repeated consecutive vertices (a zero-length edge)")
-    if _polygon_area(poly) == 0.0 or not _is_simple(poly):
+    if not is_simple(poly):
         raise ValueError("dem_polygon must be a simple polygon (no self-intersections, non-zero area)")
     x0, x1, y0, y1 = _block_box(p)
     inside = (poly[:, 0] > x0) & (poly[:, 0] < x1) & (poly[:, 1] > y0) & (poly[:, 1] < y1)
@@ -281,53 +283,6 @@ def _checked_polygon(dem_polygon, p):
                          f"y in [{y0:g}, {y1:g}] m; vertex ({bad[0]:g}, {bad[1]:g}) does not")
     _check_polygon_holds_tunnel(poly, p)
     return poly
-
-
-def _polygon_area(poly):
-    """Signed area of a polygon [m^2] (shoelace; positive counter-clockwise)."""
-    x, y = poly[:, 0], poly[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
-
-
-def _cross(o, a, b):
-    """z of (a - o) x (b - o)."""
-    return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-
-def _segments_meet(a, b, c, d):
-    """True if the closed segments ab and cd share a point."""
-    d1, d2, d3, d4 = _cross(c, d, a), _cross(c, d, b), _cross(a, b, c), _cross(a, b, d)
-    if d1 * d2 < 0.0 and d3 * d4 < 0.0:
-        return True   # a proper crossing
-
-    def on(p, q, r):   # r on segment pq, given collinear
-        return min(p[0], q[0]) <= r[0] <= max(p[0], q[0]) and min(p[1], q[1]) <= r[1] <= max(p[1], q[1])
-
-    return ((d1 == 0 and on(c, d, a)) or (d2 == 0 and on(c, d, b))
-            or (d3 == 0 and on(a, b, c)) or (d4 == 0 and on(a, b, d)))
-
-
-def _is_simple(poly):
-    """True if no two non-adjacent edges of the polygon meet."""
-    n = len(poly)
-    for i in range(n):
-        for j in range(i + 2, n):
-            if i == 0 and j == n - 1:
-                continue   # adjacent through the closing vertex
-            if _segments_meet(poly[i], poly[(i + 1) % n], poly[j], poly[(j + 1) % n]):
-                return False
-    return True
-
-
-def _inside_polygon(pt, poly):
-    """Even-odd ray test: is the point inside the polygon (undecided for a point on its boundary)."""
-    x, y = pt
-    xi, yi = poly[:, 0], poly[:, 1]
-    xj, yj = np.roll(xi, 1), np.roll(yi, 1)
-    crosses = (yi > y) != (yj > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xcross = xi + (y - yi) * (xj - xi) / (yj - yi)
-    return bool(np.count_nonzero(crosses & (x < xcross)) % 2)
 
 
 def _tunnel_distance(pt, p):
@@ -360,7 +315,7 @@ def _segment_tunnel_distance(a, b, p):
 
 def _check_polygon_holds_tunnel(poly, p):
     """ValueError unless the polygon contains the tunnel region strictly."""
-    if not _inside_polygon((0.0, p["yc"]), poly):
+    if not points_in_domain([[0.0, p["yc"]]], [poly])[0]:
         raise ValueError(f"dem_polygon must contain the tunnel strictly; the tunnel axis "
                          f"(0, {p['yc']:g}) m is outside it")
     n = len(poly)

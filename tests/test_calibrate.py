@@ -190,8 +190,10 @@ def test_first_guess_refuses_a_non_monotone_table_and_bad_e():
         calibrate.first_guess(-1.0, 0.2)
 
 
-def test_plot_relations_writes_a_png(tmp_path):
+def test_plot_relations_draws_the_table_and_the_references(tmp_path):
+    """Fig. 9: both panels show the packings' curve (C0), the lattice (grey) and the paper's point (C3)."""
+    from coupling.report import plots
+    from _figures import assert_drawn
     path = tmp_path / "fig9.png"
-    calibrate.plot_relations(calibrate.load_table(), path)
-    data = path.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    plots.relations(calibrate.load_table(), path)
+    assert_drawn(path, (1080, 456), 2, ["C0", "C3", "0.5"])

@@ -1,10 +1,11 @@
-"""Exact areas in dem.geometry against closed forms, quadrature and identities."""
+"""Exact areas in dem.geometry and the polygons of geometry against closed forms, quadrature and identities."""
 import numba
 import numpy as np
 import pytest
 from scipy.integrate import quad
 
 from _quadrature import circle_rectangle_quadrature
+import geometry as polygons
 from dem import geometry
 
 SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
@@ -33,14 +34,14 @@ def chord_quadrature(cx, cy, R, lo, hi):
 
 # ------------------------------------------------------------- polygons
 def test_polygon_area_sign_and_value():
-    assert geometry.polygon_area(SQUARE) == pytest.approx(1.0)
-    assert geometry.polygon_area(SQUARE[::-1]) == pytest.approx(-1.0)
+    assert polygons.polygon_area(SQUARE) == pytest.approx(1.0)
+    assert polygons.polygon_area(SQUARE[::-1]) == pytest.approx(-1.0)
     ell = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], dtype=float)
-    assert geometry.polygon_area(ell) == pytest.approx(3.0)
+    assert polygons.polygon_area(ell) == pytest.approx(3.0)
     # a regular 1000-gon inscribed in the unit circle: (m/2) sin(2 pi/m)
     t = np.linspace(0, 2 * np.pi, 1000, endpoint=False)
     poly = np.column_stack([np.cos(t), np.sin(t)])
-    assert geometry.polygon_area(poly) == pytest.approx(500 * np.sin(2 * np.pi / 1000), rel=1e-13)
+    assert polygons.polygon_area(poly) == pytest.approx(500 * np.sin(2 * np.pi / 1000), rel=1e-13)
 
 
 # --------------------------------------------------------------- lenses
@@ -159,7 +160,7 @@ def test_area_is_additive_over_a_split_polygon():
 def test_large_circle_recovers_polygon_area():
     poly = star()
     a = geometry.circle_polygon_area([0.5, 0.5], 10.0, poly)
-    assert a[0] == pytest.approx(abs(geometry.polygon_area(poly)), rel=1e-13)
+    assert a[0] == pytest.approx(abs(polygons.polygon_area(poly)), rel=1e-13)
 
 
 def test_domain_with_hole():
@@ -173,7 +174,7 @@ def test_domain_with_hole():
                 np.pi * 0.05**2,             # away from the hole
                 0.5 * np.pi * 0.08**2]       # centred on the hole's edge
     np.testing.assert_allclose(a, expected, rtol=1e-13, atol=1e-16)
-    assert geometry.domain_area(loops) == pytest.approx(0.96)
+    assert polygons.domain_area(loops) == pytest.approx(0.96)
 
 
 def test_kernel_matches_reference():
@@ -214,18 +215,18 @@ def test_bad_input_raises():
 def test_point_in_domain_with_hole():
     hole = np.array([[0.4, 0.4], [0.6, 0.4], [0.6, 0.6], [0.4, 0.6]])
     pts = np.array([[0.5, 0.5], [0.2, 0.5], [0.9, 0.95], [1.2, 0.5], [-0.1, 0.5], [0.5, 0.7]])
-    np.testing.assert_array_equal(geometry.point_in_domain(pts, [SQUARE, hole]),
+    np.testing.assert_array_equal(polygons.points_in_domain(pts, [SQUARE, hole]),
                                   [False, True, True, False, False, True])
     # non-convex: inside the star versus a Monte-Carlo-free check via its area
     poly = star()
     g = (np.arange(400) + 0.5) / 400
     X, Y = np.meshgrid(g, g)
-    inside = geometry.point_in_domain(np.column_stack([X.ravel(), Y.ravel()]), [poly])
-    assert inside.mean() == pytest.approx(geometry.polygon_area(poly), rel=5e-3)
+    inside = polygons.points_in_domain(np.column_stack([X.ravel(), Y.ravel()]), [poly])
+    assert inside.mean() == pytest.approx(polygons.polygon_area(poly), rel=5e-3)
 
 
 def test_boundary_distance():
     hole = np.array([[0.4, 0.4], [0.6, 0.4], [0.6, 0.6], [0.4, 0.6]])
     pts = np.array([[0.5, 0.5], [0.1, 0.5], [0.5, 0.3], [1.3, 1.4]])
-    np.testing.assert_allclose(geometry.boundary_distance(pts, [SQUARE, hole]),
+    np.testing.assert_allclose(polygons.boundary_distance(pts, [SQUARE, hole]),
                                [0.1, 0.1, 0.1, 0.5], rtol=1e-14)

@@ -4,7 +4,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.linalg import lsqr as scipy_lsqr
 
-from dem.lsqr import lsqr
+from dem.packing.lsqr import lsqr
 
 
 def _system(m=240, n=160, seed=0):

@@ -2,8 +2,11 @@
 import numpy as np
 import pytest
 
+import geometry as G
 from dem import packing as P
-from dem.packing_quality import fabric_anisotropy, packing_statistics
+from dem.neighbours import pairs_within_gap
+from dem.packing import boundary, radii, start
+from dem.packing.quality import fabric_anisotropy, packing_statistics
 
 CV = 0.25
 
@@ -146,52 +149,52 @@ def test_radius_sample_statistics():
     rho = P.radius_sample(20000, 0.25, np.random.default_rng(0))
     assert abs(rho.mean() - 1) < 1e-12
     assert abs(rho.std() / rho.mean() - 0.25) < 0.005
-    lo, hi = P._bounds(0.25)                       # the truncation: 0.32 and 2.2 x mean at cv 0.254
+    lo, hi = radii.bounds(0.25)                       # the truncation: 0.32 and 2.2 x mean at cv 0.254
     assert lo <= rho.min() < 0.40 and 2.0 < rho.max() <= hi
 
 
 def test_inside_kernel_matches_reference():
-    loops = P.prepare_loops(arbitrary(1.0, 0.05) + [square(0.1)[0] + [0.7, 0.0]])
-    a, b, _ = P.segments(loops)
+    loops = G.prepare_loops(arbitrary(1.0, 0.05) + [square(0.1)[0] + [0.7, 0.0]])
+    a, b, _ = G.segments(loops)
     p = np.random.default_rng(1).uniform(-0.2, 1.0, (500, 2))
-    assert np.array_equal(P.inside_kernel(p, a, b), P.inside_reference(p, a, b))
+    assert np.array_equal(G.inside_kernel(p, a, b), G.inside_reference(p, a, b))
 
 
 def test_crossing_kernel_matches_reference():
     rng = np.random.default_rng(2)
     for _ in range(20):
-        loops = P.prepare_loops([square(1.0)[0]]) + [rng.uniform(0, 1, (5, 2))]
-        a, b, lid = P.segments(loops)
-        ends = P._loop_ends(loops)
-        assert P.crossing_kernel(a, b, lid, ends) == P.crossing_reference(a, b, lid, ends)
+        loops = G.prepare_loops([square(1.0)[0]]) + [rng.uniform(0, 1, (5, 2))]
+        a, b, lid = G.segments(loops)
+        ends = G.loop_ends(loops)
+        assert G.crossing_kernel(a, b, lid, ends) == G.crossing_reference(a, b, lid, ends)
 
 
 def test_boundary_kernel_matches_reference():
-    loops = P.prepare_loops(arbitrary(1.0, 0.05))
+    loops = G.prepare_loops(arbitrary(1.0, 0.05))
     grid = P.BoundaryGrid(loops, 0.05)
     p = np.random.default_rng(3).uniform(-0.1, 1.0, (800, 2))
     s, d = grid.signed_distance(p)
-    s_ref, d_ref = P.boundary_reference(p, grid)
+    s_ref, d_ref = boundary.boundary_reference(p, grid)
     ok = np.abs(s_ref) < 0.05
     assert np.all(np.isfinite(s[ok]))
     np.testing.assert_allclose(s[ok], s_ref[ok], atol=1e-12)
     np.testing.assert_allclose(d[ok], d_ref[ok], atol=1e-9)
-    assert np.array_equal(s_ref > 0, P.inside_reference(p, grid.a, grid.b))
+    assert np.array_equal(s_ref > 0, G.inside_reference(p, grid.a, grid.b))
 
 
 def _random_discs(n=300, seed=4):
     rng = np.random.default_rng(seed)
     x = rng.uniform(0, 1, (n, 2))
     r = rng.uniform(0.02, 0.05, n)
-    pi, pj, _ = P.pairs_within_gap(x, r, 0.02)
+    pi, pj, _ = pairs_within_gap(x, r, 0.02)
     return x, r, pi, pj, rng
 
 
 def test_separate_kernel_matches_reference():
     x, r, pi, pj, _ = _random_discs()
-    want, big_ref = P.separate_reference(x, r, pi, pj, 1.2)
+    want, big_ref = start.separate_reference(x, r, pi, pj, 1.2)
     got = x.copy()
-    big = P.separate_kernel(got, r, pi, pj, 1.2)
+    big = start.separate_kernel(got, r, pi, pj, 1.2)
     np.testing.assert_allclose(got, want, atol=1e-14)
     assert big == pytest.approx(big_ref, abs=1e-14)
 
@@ -208,7 +211,7 @@ def test_regular_triangulation_of_a_lattice():
 
 
 def test_direction_peak_ratio_sees_six_fold_order():
-    from dem.packing_quality import direction_peak_ratio
+    from dem.packing.quality import direction_peak_ratio
     t = np.linspace(0, np.pi, 3, endpoint=False)
     hexagonal = np.column_stack([np.cos(t), np.sin(t)])
     assert fabric_anisotropy(hexagonal) < 1e-12                # invisible to the fabric tensor
@@ -224,13 +227,13 @@ def test_fabric_anisotropy():
 
 
 def test_quality_warnings_silent_on_a_good_packing(small_square):
-    from coupling.pack import quality_warnings
+    from coupling.commands.pack import quality_warnings
     assert quality_warnings(small_square[2], 0.25) == []
 
 
 def test_quality_warnings_name_what_a_near_monodisperse_request_spoils():
     """cv = 0.05 crystallises: the report must say so rather than pass it on silently."""
-    from coupling.pack import quality_warnings
+    from coupling.commands.pack import quality_warnings
     loops = square(0.4)
     x, r = P.pack(loops, 0.005, 0.05, seed=1)
     warnings = " | ".join(quality_warnings(packing_statistics(x, r, loops), 0.05))
@@ -241,10 +244,10 @@ def test_start_lattice_leaves_no_hole_in_a_tall_zone():
     """Voronoi grains larger than their patch once left a hole of ~10 radii at a wall (5 m x 20 m, seed 3):
     the fit then tore a fan of discs off tangency (coordination 2-4 there, 5.75 overall)."""
     from scipy.spatial import cKDTree
-    loops = P.prepare_loops([np.array([[-2.5, -40], [2.5, -40], [2.5, -20], [-2.5, -20]], float)])
+    loops = G.prepare_loops([np.array([[-2.5, -40], [2.5, -40], [2.5, -20], [-2.5, -20]], float)])
     grid = P.BoundaryGrid(loops, 3.0 * 0.06 * 2.2)
     n = 7400
-    x = P._grain_lattice(loops, grid, n, np.random.default_rng(3))
+    x = start.grain_lattice(loops, grid, n, np.random.default_rng(3))
     h = np.sqrt(2.0 * 100.0 / (np.sqrt(3.0) * n))
     gx, gy = np.meshgrid(np.linspace(-2.5 + h, 2.5 - h, 40), np.linspace(-40 + h, -20 - h, 160))
     gap, _ = cKDTree(x).query(np.column_stack([gx.ravel(), gy.ravel()]))

@@ -1,9 +1,10 @@
-"""dem.packing_repair: Apollonius circles against closed forms; holes refilled; loose discs re-seated."""
+"""dem.packing.repair: Apollonius circles against closed forms; holes refilled; loose discs re-seated."""
 import numpy as np
 import pytest
 
-from dem.packing import BoundaryGrid, prepare_loops
-from dem.packing_repair import contact_counts, fill_holes, reseat, tangent_circles
+from dem.packing.boundary import BoundaryGrid
+from dem.packing.repair import contact_counts, fill_holes, reseat, tangent_circles
+from geometry import prepare_loops
 
 BOX = [np.array([[-1.0, 0.0], [1.0, 0.0], [1.0, 1.0], [-1.0, 1.0]])]
 

@@ -2,7 +2,7 @@
 import pytest
 
 from dem.packing import pack
-from dem.packing_quality import packing_statistics
+from dem.packing.quality import packing_statistics
 from test_packing import arbitrary, square
 
 pytestmark = pytest.mark.slow

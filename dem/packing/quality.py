@@ -5,8 +5,10 @@ All results are plain Python numbers, ready for JSON.
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .geometry import boundary_distance, boundary_samples, circle_domain_area, domain_area, point_in_domain
-from .neighbours import pairs_within_gap
+from geometry import boundary_distance, domain_area, points_in_domain
+
+from ..geometry import boundary_samples, circle_domain_area
+from ..neighbours import pairs_within_gap
 
 __all__ = ["packing_statistics", "fabric_anisotropy", "direction_peak_ratio", "boundary_coverage"]
 
@@ -115,7 +117,7 @@ def packing_statistics(x, r, loops, tolerance_fraction=0.2):
     u = x[pj] - x[pi]
     normals = u / np.linalg.norm(u, axis=1)[:, None]
     bonds = np.bincount(pi, minlength=n) + np.bincount(pj, minlength=n)
-    inside = point_in_domain(x, loops)
+    inside = points_in_domain(x, loops)
     signed = np.where(inside, 1.0, -1.0) * boundary_distance(x, loops)
     protrusion = np.maximum(r - signed, 0.0) / r
     stretch = boundary_coverage(x, r, loops, tol)

@@ -1,6 +1,6 @@
 """Repair of what the tangency fit leaves loose: holes refilled, loose discs re-seated.
 
-The tangency fit (:mod:`dem.packing_fit`) minimises the gaps of all
+The tangency fit (:mod:`dem.packing.fit`) minimises the gaps of all
 triangulation edges at once; where a local arrangement cannot close (a rim
 stretch beside a wall, the seam between two lattice grains) it leaves a few
 discs touching fewer than three neighbours. Such a disc takes no load once
@@ -20,7 +20,8 @@ from itertools import combinations
 
 import numpy as np
 
-from .neighbours import pairs_within_gap
+from ..neighbours import pairs_within_gap
+from .triangles import regular_triangles
 
 #: supports considered per loose disc (the nearest ones), of which three are chosen
 N_SUPPORTS = 6
@@ -61,7 +62,7 @@ def tangent_circles(x, r, grid, sets, c, rho):
     ----------
     x, r : (n, 2), (n,) ndarray
         Discs [m].
-    grid : dem.packing.BoundaryGrid
+    grid : dem.packing.boundary.BoundaryGrid
         The boundary (support ``-1``: tangent from inside, ``s(c) = rho``).
     sets : (m, 3) int
         Disc ids (externally tangent: ``|c - x_k| = rho + r_k``) or -1.
@@ -132,7 +133,7 @@ def reseat(x, r, grid, lo, hi, tolerance, limit=0.02, passes=3):
         Centres [m], changed in place.
     r : (n,) ndarray
         Radii [m], changed in place.
-    grid : dem.packing.BoundaryGrid
+    grid : dem.packing.boundary.BoundaryGrid
         The domain's boundary.
     lo, hi : float
         Radius bounds of the packing [m].
@@ -185,7 +186,6 @@ def reseat(x, r, grid, lo, hi, tolerance, limit=0.02, passes=3):
 
 def _hole_candidates(x, r, grid, lo):
     """Support sets of interstices that may hold a disc of radius ``lo``: triangles and rim pairs."""
-    from .packing import regular_triangles
 
     tri = regular_triangles(x, r)
     ends = [(0, 1), (1, 2), (2, 0)]

@@ -28,8 +28,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.spatial import cKDTree
 
+from ..neighbours import pairs_within_gap
 from .lsqr import lsqr
-from .neighbours import pairs_within_gap
 
 #: weights of the overlap/protrusion and of the boundary/corner residuals against the edges'
 W_HARD = 3.0

@@ -1,0 +1,58 @@
+"""The finish of a packing: overlaps trimmed, discs that nearly touch a wall snapped onto it."""
+import numpy as np
+
+from ..neighbours import pairs_within_gap
+
+
+def trim_overlaps(x, r, limit, rounds=4):
+    """Shrink discs so that no overlap exceeds ``limit`` times the smaller radius (r in place)."""
+    for _ in range(rounds):
+        pi, pj, gap = pairs_within_gap(x, r, 0.0)
+        small = np.minimum(r[pi], r[pj])
+        bad = -gap > limit * small
+        if not np.any(bad):
+            break
+        # shrink both discs of each bad pair by half the excess (relative to their radius)
+        excess = (-gap[bad] - limit * small[bad]) * 1.05
+        cut = np.zeros(len(r))
+        i, j = pi[bad], pj[bad]
+        np.maximum.at(cut, i, excess * r[i] / (r[i] + r[j]) / (1.0 - limit * small[bad] / (r[i] + r[j])))
+        np.maximum.at(cut, j, excess * r[j] / (r[i] + r[j]) / (1.0 - limit * small[bad] / (r[i] + r[j])))
+        r -= cut
+    return r
+
+def snap_to_boundary(x, r, grid, limit, reach=0.3):
+    """Move discs that nearly touch the boundary onto it (x in place), unless that overlaps a neighbour.
+
+    The fit leaves rim discs within a fraction of the bond tolerance of the
+    boundary, and the overlap trim may shrink some off it; a move of at most
+    ``reach`` radii along the inward normal closes that gap so the boundary
+    is covered.
+    """
+    s, d = grid.signed_distance(x)
+    gap = s - r
+    move = np.flatnonzero((gap > 0) & (gap <= reach * r))
+    if len(move) == 0:
+        return
+    old = x[move].copy()
+    x[move] -= gap[move, None] * d[move]
+    undo = _spoiled(x, r, grid, move, limit)
+    x[move[undo]] = old[undo]
+    # where the move overlapped a neighbour: shrink by the gap and move by twice the gap instead,
+    # so the disc touches the boundary and its inner side stays where it was
+    retry = move[undo]
+    if len(retry):
+        old_r = r[retry].copy()
+        x[retry] -= 2.0 * gap[retry, None] * d[retry]
+        r[retry] -= gap[retry]
+        back = _spoiled(x, r, grid, retry, limit) | (r[retry] < 0.9 * old_r)
+        x[retry[back]] = old[undo][back]
+        r[retry[back]] = old_r[back]
+
+def _spoiled(x, r, grid, ids, limit):
+    """Which of the discs ``ids`` overlap a neighbour by more than ``limit`` or poke through a wall."""
+    pi, pj, g = pairs_within_gap(x, r, 0.0)
+    bad = -g > limit * np.minimum(r[pi], r[pj])
+    out = np.isin(ids, np.concatenate([pi[bad], pj[bad]]))
+    s, _ = grid.signed_distance(x[ids])
+    return out | (s - r[ids] < -1e-3 * r[ids])          # pushed through another wall (corners)

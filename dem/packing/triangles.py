@@ -1,0 +1,78 @@
+"""The regular (power) triangulation of discs: the packing's future bond network."""
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from geometry import inside_kernel
+
+
+def regular_triangles(x, r):
+    """Regular (power) triangulation of discs: lower hull of ``(x, y, |x|^2 - r^2)``.
+
+    Parameters
+    ----------
+    x : (n, 2) float
+        Centres [m].
+    r : (n,) float
+        Radii [m].
+
+    Returns
+    -------
+    (t, 3) int64
+        Vertex indices of the triangles (discs hidden by their neighbours'
+        power cells appear in none).
+    """
+    c = x.mean(axis=0)
+    scale = float(np.max(np.ptp(x, axis=0)))
+    y = (x - c) / scale
+    lifted = np.column_stack([y, np.sum(y * y, axis=1) - (r / scale) ** 2])
+    hull = ConvexHull(lifted)
+    lower = hull.equations[:, 2] < -1e-12
+    return hull.simplices[lower].astype(np.int64)
+
+def power_centres(x, r, tri):
+    """Power centres of triangles [m] (equal power with respect to the three discs)."""
+    p1, p2, p3 = x[tri[:, 0]], x[tri[:, 1]], x[tri[:, 2]]
+    w = r[tri] ** 2
+    u, v = p2 - p1, p3 - p1
+    bu = 0.5 * (np.sum(u * u, 1) - w[:, 1] + w[:, 0])
+    bv = 0.5 * (np.sum(v * v, 1) - w[:, 2] + w[:, 0])
+    det = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    det = np.where(det == 0, 1e-300, det)
+    cx = (bu * v[:, 1] - bv * u[:, 1]) / det
+    cy = (u[:, 0] * bv - v[:, 0] * bu) / det
+    return p1 + np.column_stack([cx, cy])
+
+def mesh_edges(x, r, grid, near, peel=0.25, passes=1):
+    """Edges of the domain's regular triangulation and its rim discs.
+
+    Triangles with a vertex near the boundary are kept only if their power
+    centre lies inside the domain; then rim triangles whose rim edge gaps by
+    more than ``peel (r_i + r_j)`` are peeled off (``passes`` times), so that
+    the disc behind such an edge joins the rim and is pulled to the boundary.
+    """
+    tri = regular_triangles(x, r)
+    check = np.nonzero(near[tri].any(axis=1))[0]
+    if len(check):
+        pc = np.ascontiguousarray(power_centres(x, r, tri[check]))
+        keep = np.ones(len(tri), bool)
+        keep[check] = inside_kernel(pc, grid.a, grid.b)
+        tri = tri[keep]
+    n = len(x)
+    for k in range(passes + 1):
+        e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+        e.sort(axis=1)
+        key, inv, count = np.unique(e[:, 0] * n + e[:, 1], return_inverse=True, return_counts=True)
+        ei, ej = key // n, key % n
+        if k == passes:
+            break
+        gap = np.linalg.norm(x[ej] - x[ei], axis=1) - r[ei] - r[ej]
+        bad = (count == 1) & (gap > peel * (r[ei] + r[ej]))
+        drop = bad[inv].reshape(3, -1).any(axis=0) & near[tri].all(axis=1)
+        if not np.any(drop):
+            break
+        tri = tri[~drop]
+    rim = np.unique(np.concatenate([ei[count == 1], ej[count == 1]]))
+    return ei, ej, rim
+
+
+# ----------------------------------------------------- the steps
