@@ -11,7 +11,7 @@ import importlib
 
 __version__ = "0.2.0"
 
-_LAZY = {"run_scene": ("run", "run_scene"), "handover": ("handover", None)}
+_LAZY = {"run_scene": ("commands.run", "run_scene"), "handover": ("physics.handover", None)}
 
 __all__ = ["__version__", *_LAZY]
 

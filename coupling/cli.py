@@ -3,7 +3,6 @@
 Exit status: 0 done, 2 bad input (one message on stderr, no traceback),
 3 no quasi-static state or accuracy missed, 4 numerical instability.
 """
-import json
 import sys
 import unicodedata
 from pathlib import Path
@@ -35,32 +34,14 @@ def _int_list(text, name):
     return values
 
 
-BENCH_SIZES = {"dem": "4000,16000,64000,256000", "packing": "10000,100000,1000000", "tradeoff": "4000",
-               "stability": "1000"}
-
-
-def _bench_memory(name, sizes):
-    """Refuse sizes whose runs need more memory than the machine has (before any work)."""
-    from dem.packing import BYTES_PER_DISC
-    from dem.resources import available_memory
-
-    from .plan import DEM_BYTES_PER_DISC, size_text
-
-    per_disc = {"dem": DEM_BYTES_PER_DISC, "packing": BYTES_PER_DISC}.get(name, max(BYTES_PER_DISC,
-                                                                                     DEM_BYTES_PER_DISC))
-    have = available_memory()
-    for n in sizes:
-        if n * per_disc > have:
-            raise InputError(f"--sizes: {n} discs need about {size_text(n * per_disc)} of memory; this machine "
-                             f"has {size_text(have)} available (at most about {int(have / per_disc)} discs)")
-
-
 def _bench(args):
     import numba
 
-    if args.name not in BENCH_SIZES:
-        raise InputError(f"bench: unknown benchmark {args.name!r} (available: {', '.join(BENCH_SIZES)})")
-    sizes = _int_list(args.sizes or BENCH_SIZES[args.name], "--sizes")
+    from .commands import bench
+
+    if args.name not in bench.SIZES:
+        raise InputError(f"bench: unknown benchmark {args.name!r} (available: {', '.join(bench.SIZES)})")
+    sizes = _int_list(args.sizes or bench.SIZES[args.name], "--sizes")
     if args.threads is not None and not 1 <= args.threads <= numba.config.NUMBA_NUM_THREADS:
         raise InputError(f"--threads: expected 1..{numba.config.NUMBA_NUM_THREADS} "
                          f"(this machine's numba threads), got {args.threads}")
@@ -68,87 +49,15 @@ def _bench(args):
         raise InputError(f"--steps: expected a number of steps from 1 to 1e9, got {args.steps}")
     if not 1 <= args.repeat <= 1000:
         raise InputError(f"--repeat: expected 1 to 1000 repetitions, got {args.repeat}")
-    _bench_memory(args.name, sizes)
+    bench.check_memory(args.name, sizes)
     if args.threads is not None:
         numba.set_num_threads(args.threads)
     if args.name == "tradeoff":
-        return _tradeoff(args, sizes)
-    if args.name == "stability":
-        return _stability(args, sizes[0])
-    for n in sizes:
-        if args.name == "dem":
-            from dem.benchmark import bench_dem
-            row = bench_dem(n, steps=args.steps, threads=args.threads, repeat=args.repeat)
-        else:
-            from .pack import bench_packing
-            try:
-                row = bench_packing(n)
-            except ValueError as e:
-                raise InputError(f"--sizes: {e}") from None
-        print(json_line(row), flush=True)
-    return 0
-
-
-def json_line(row):
-    """One JSON object on one line; a non-finite number is written as null (never a bare NaN)."""
-    from .output import jsonable
-
-    return json.dumps(jsonable(row), allow_nan=False)
-
-
-def _emit(rows, into, bar):
-    """Print each row as a JSON line as it comes, keep it in ``into``, then close the progress bar."""
-    for row in rows:
-        into.append(row)
-        print(json_line(row), flush=True)
-    bar.done()
-
-
-def _tradeoff(args, sizes):
-    """Sweep the methods on the paper's square, one packing per size; CSV and PNG into --out."""
-    import math
-
-    from . import tradeoff
-    from .folder import output_folder
-    from .progress import Progress
-
-    scene = _load(args.scene) if args.scene else tradeoff.paper_square()
-    protect = [scene["path"]] if scene["path"] else []
-    with output_folder(args.out or "out/tradeoff", protect=protect, command="bench tradeoff") as stage:
-        rows = []
-        for n in sizes:
-            # the mean radius that gives about n discs in the scene's zone (the square: 4 000 at 40.6 mm)
-            r = scene["particles"]["mean_radius"] * math.sqrt(4060.0 / n) if args.scene is None else None
-            variants = tradeoff.VARIANTS if n <= 20000 else [v for v in tradeoff.VARIANTS
-                                                             if v[0] == "static" or v[2:] == ({}, None)]
-            bar = Progress(f"tradeoff {n}")
-            _emit(tradeoff.sweep(scene, kn=12.55e9 if args.scene is None else None,
-                                 kt_kn=0.2386 if args.scene is None else None, variants=variants,
-                                 mean_radius=r, progress=lambda k, m: bar.update(k / m)), rows, bar)
-        tradeoff.write_csv(stage / "tradeoff.csv", rows)
-        tradeoff.plot(stage / "tradeoff.png", rows)
-    print(f"wrote {args.out or 'out/tradeoff'}: tradeoff.csv, tradeoff.png", file=sys.stderr)
-    return 0
-
-
-def _stability(args, n):
-    """Strategy A around the stable time step for several dampings; CSV and PNG into --out."""
-    import math
-
-    from . import tradeoff
-    from .folder import output_folder
-    from .progress import Progress
-
-    scene = tradeoff.paper_square()
-    scene["particles"]["mean_radius"] *= math.sqrt(4060.0 / n)
-    scene["install"]["relax_time"] = 3e-3
-    with output_folder(args.out or "out/stability", command="bench stability") as stage:
-        bar = Progress("stability")
-        rows = []
-        _emit(tradeoff.stability(scene, 12.55e9, 0.2386, progress=lambda k, m: bar.update(k / m)), rows, bar)
-        tradeoff.write_csv(stage / "stability.csv", rows)
-        tradeoff.plot_stability(stage / "stability.png", rows)
-    print(f"wrote {args.out or 'out/stability'}: stability.csv, stability.png", file=sys.stderr)
+        bench.run_tradeoff(sizes, args.out, _load(args.scene) if args.scene else None)
+    elif args.name == "stability":
+        bench.run_stability(sizes[0], args.out)
+    else:
+        bench.throughput(args.name, sizes, steps=args.steps, threads=args.threads, repeat=args.repeat)
     return 0
 
 
@@ -159,7 +68,8 @@ def _load(path):
 
 
 def _pack(args):
-    from .pack import default_out, pack_scene, table1
+    from .commands.pack import default_out, pack_scene
+    from .report.summary import table1
 
     scene = _load(args.scene)
     out = Path(args.out) if args.out else default_out(scene)
@@ -172,7 +82,8 @@ def _pack(args):
 
 
 def _run(args):
-    from .run import exit_status, print_summary, run_scene
+    from .commands.run import exit_status, run_scene
+    from .report.summary import print_summary
 
     scene = _load(args.scene)
     out = Path(args.out) if args.out else Path("out") / scene["name"]
@@ -182,35 +93,23 @@ def _run(args):
 
 
 def _check(args):
-    from .check import check_scene, format_check
+    from .commands.check import check_scene
+    from .report.summary import format_check
 
-    c = check_scene(_load(args.scene), sample=not args.quick)
-    print(format_check(c))
+    print(format_check(check_scene(_load(args.scene), sample=not args.quick)))
     return 0
 
 
 def _relations(args):
-    from dem import calibrate
+    from .commands.relations import relations
 
-    from .folder import output_folder
-    from .progress import Progress
-
-    with output_folder(args.out, command="relations") as stage:
-        if args.regenerate:
-            bar = Progress("relations")
-            calibrate.regenerate(stage / "micro_relations.json", progress=lambda k, n: bar.update(k / n))
-            bar.done(f"wrote {Path(args.out) / 'micro_relations.json'}")
-            table = calibrate.load_table(stage / "micro_relations.json")
-        else:
-            table = calibrate.load_table()
-        calibrate.plot_relations(table, stage / "micro_relations.png")
-    lo, hi = calibrate.reachable_nu(table)
+    lo, hi = relations(args.out, regenerate=args.regenerate)
     print(f"E/kn and nu against kt/kn: {Path(args.out) / 'micro_relations.png'}; reachable nu [{lo:.4f}, {hi:.4f}]")
     return 0
 
 
 def _export(args):
-    from .export import export_lammps
+    from .commands.export import export_lammps
 
     if args.engine != "lammps":
         raise InputError(f"export: unknown engine {args.engine!r} (available: lammps)")
@@ -226,7 +125,8 @@ def _export(args):
 
 
 def _compare(args):
-    from .lammps_results import compare
+    from .lammps.results import compare
+    from .report.files import json_line
 
     if args.engine != "lammps":
         raise InputError(f"compare: unknown engine {args.engine!r} (available: lammps)")
@@ -345,19 +245,19 @@ def _input_errors():
     """The exception types that mean bad input (exit 2): named by the message, shown without a traceback."""
     from dem import TimeStepError
 
-    from .folder import OutputError
-    from .lammps_results import ResultsError
+    from .lammps.results import ResultsError
+    from .report.folder import OutputError
     from .scene import SceneError
     return (InputError, SceneError, OutputError, ResultsError, TimeStepError, ValueError)
 
 
 def _dispatch(args):
-    """Run the command; bad input of any layer becomes InputError, an instability RunFailed (exit 4)."""
-    from .run import RunFailed
+    """Run the command; bad input of any layer becomes InputError, an instability exit status 4."""
+    from dem import InstabilityError
 
     try:
         return args.func(args)
-    except RunFailed as e:
+    except InstabilityError as e:
         print(f"insitu: numerical instability: {one_line(str(e))}", file=sys.stderr)
         return 4
     except _input_errors() as e:

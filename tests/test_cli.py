@@ -54,8 +54,9 @@ def test_pack_writes_the_packing_and_its_quality(tmp_path):
     # the paper's Table 1 figures for this domain, within the issue's bounds
     assert stats["porosity"] <= 0.10 and stats["coordination_number"] >= 5.5
     assert abs(stats["radius"]["cv"] - 0.25) <= 0.03
-    for name in ("packing.vtp", "radius_histogram.png", "contact_directions.png"):
-        assert (out / name).stat().st_size > 1000
+    from _figures import assert_drawn
+    assert_drawn(out / "radius_histogram.png", (600, 420), 1, ["0.4"], least=2000)        # the bars
+    assert_drawn(out / "contact_directions.png", (480, 480), 1, ["0.4"], least=2000)
     import pyvista
     mesh = pyvista.read(out / "packing.vtp")
     assert mesh.n_points == stats["n_particles"]
@@ -111,7 +112,8 @@ def test_relations_plots_the_shipped_table(tmp_path):
     from dem.calibrate import reachable_nu
     lo, hi = reachable_nu()
     assert f"[{lo:.4f}, {hi:.4f}]" in p.stdout
-    assert (tmp_path / "rel" / "micro_relations.png").stat().st_size > 20_000
+    from _figures import assert_drawn
+    assert_drawn(tmp_path / "rel" / "micro_relations.png", (1080, 456), 2, ["C0", "C3", "0.5"])
 
 
 def test_check_says_what_a_run_would_model(tmp_path):
@@ -126,9 +128,9 @@ def test_check_says_what_a_run_would_model(tmp_path):
     for word in ("time step", "memory", "time ", "kn ="):
         assert word in p.stdout
     from coupling.scene import load_scene
-    from coupling.target import build_target
-    from coupling.install import prepare_zone
-    from coupling.plan import plan_scene
+    from coupling.physics.target import build_target
+    from coupling.physics.zone import prepare_zone
+    from coupling.scene.plan import plan_scene
     sc = load_scene(scene)
     actual = len(prepare_zone(plan_scene(sc)).r)
     assert abs(n - actual) <= 0.10 * actual
@@ -140,8 +142,8 @@ def test_check_says_what_a_run_would_model(tmp_path):
 
 def test_an_interrupted_run_leaves_the_previous_results(tmp_path, monkeypatch):
     """Ctrl-C (or any failure) while writing: the old folder stays whole, no staging folder is left."""
-    from coupling import run as run_mod
-    from coupling.run import run_scene
+    from coupling.commands import run as run_mod
+    from coupling.commands.run import run_scene
     scene = tmp_path / "small.toml"
     scene.write_text(SMALL_RUN.format(nu=0.19))
     out = tmp_path / "out"
@@ -176,7 +178,7 @@ def test_tunnel_example_from_the_command_line(tmp_path):
 
 def test_check_warns_where_a_scene_asks_too_much_or_too_little():
     """A thin strip cannot hold the RVE; a zone a hundred RVE radii deep is finer than its figures need."""
-    from coupling.check import check_scene
+    from coupling.commands.check import check_scene
     from coupling.scene import load_scene
     base = load_scene(EXAMPLES / "paper_square.toml")
     thin = {**base, "domain": dict(base["domain"], polygon=[[-2.5, -0.1], [2.5, -0.1], [2.5, 0.1], [-2.5, 0.1]])}
@@ -197,7 +199,7 @@ def test_every_example_is_valid_from_the_command_line():
 
 def test_a_rerun_replaces_the_old_results_and_ctrl_c_stops_cleanly(tmp_path, monkeypatch, capsys):
     from coupling import cli
-    from coupling import run as run_mod
+    from coupling.commands import run as run_mod
     scene = tmp_path / "small.toml"
     scene.write_text(SMALL_RUN.format(nu=0.19))
     out = tmp_path / "out"
@@ -208,7 +210,7 @@ def test_a_rerun_replaces_the_old_results_and_ctrl_c_stops_cleanly(tmp_path, mon
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
-    monkeypatch.setattr(run_mod, "prepare_zone", interrupted)
+    monkeypatch.setattr(run_mod, "install_scene", interrupted)
     capsys.readouterr()
     assert cli.main(["run", str(scene), "--out", str(out)]) == 130
     err = capsys.readouterr().err

@@ -5,8 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from coupling import handover, run_scene
-from coupling.run import FORCE_BALANCE_BOUNDS
+from coupling import run_scene
+from coupling.physics import handover
+from coupling.physics.handover import FORCE_BALANCE_BOUNDS
 from _scenes import small_tunnel
 
 
@@ -59,7 +60,7 @@ def test_force_balance_and_round_trip_within_the_bounds(tunnel_run):
 
 def test_consistent_forces_give_the_virgin_field_back(tunnel_run):
     """Round trip with the FE's own consistent nodal forces: the far field does not move (exact)."""
-    from coupling.target import build_target
+    from coupling.physics.target import build_target
     from coupling.scene import load_scene
     ff = build_target(load_scene(small_tunnel("dem"))).farfield
     h = handover.load(tunnel_run[0])
@@ -115,10 +116,10 @@ def test_a_users_mesh_with_an_opening_hands_over_the_rock_side_only(tmp_path):
     solve): the particles there are not held (no reaction), and only the edges bordering the continuum
     are handed over, within the bounds."""
     from _meshes import sloping_model_with_opening
-    from coupling.install import prepare_zone
-    from coupling.plan import plan_scene
+    from coupling.physics.zone import prepare_zone
+    from coupling.scene.plan import plan_scene
     from coupling.scene import load_scene
-    from coupling.target import build_target
+    from coupling.physics.target import build_target
     msh = sloping_model_with_opening(tmp_path / "model.msh", order=2, h_min=3.0, h_max=5.0)
     scene = {"material": {"E": 16.5e9, "nu": 0.19, "density": 2600.0}, "virgin_stress": {"kind": "farfield"},
              "farfield": {"mesh": str(msh), "load": "gravity", "dem_group": "dem"},

@@ -187,7 +187,7 @@ def test_points_of_a_gravity_field_are_weighed_and_match_the_geostatic_run(tmp_p
 
 
 def test_the_weight_follows_the_gradient_of_the_points(tmp_path):
-    from coupling.target import points_weight
+    from coupling.physics.target import points_weight
     from fem import PointStress
     loops = [np.array([[-1, -21], [1, -21], [1, -19], [-1, -19]], float)]
     grav = PointStress.from_file(_points(tmp_path, _geostatic, "g.csv"))

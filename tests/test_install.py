@@ -4,10 +4,13 @@ import json
 import numpy as np
 import pytest
 
-from coupling.install import install, make_assembly, prepare_zone, summary
-from coupling.run import run_scene
+from coupling.physics.dem_setup import make_assembly
+from coupling.physics.statistics import summary
+from coupling.physics.strategies import install
+from coupling.physics.zone import prepare_zone
+from coupling.commands.run import run_scene
 from coupling.scene import load_scene
-from coupling.plan import plan_scene
+from coupling.scene.plan import plan_scene
 from dem import stress as dstress
 
 MATERIAL = {"E": 16.5e9, "nu": 0.19, "density": 2600.0}
@@ -61,8 +64,8 @@ def test_strategies_a_and_b_agree_and_hit_the_target(square_zone):
         res = install(zone, 12.53e9, 0.2423, scene, strategy=strategy)
         assert res.quasi_static
         st = summary(zone, res, target)
-        means[strategy] = np.array([st["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")])
-        assert st["relative_error"]["norm"] < 0.02          # uncalibrated on this smaller packing
+        means[strategy] = st.averaged.mean
+        assert st.relative_norm < 0.02                      # uncalibrated on this smaller packing
     norm = np.linalg.norm(means["A"][:2])
     assert np.abs(means["A"] - means["B"]).max() <= 0.005 * norm
 
@@ -81,8 +84,13 @@ def test_calibrated_run_meets_the_accuracy(tmp_path):
                 "converged", "steps", "dt", "timing", "handover"):
         assert key in on_disk, key
     assert on_disk["schema"] == "insitu.report/1"
-    for png in ("stress_histograms.png", "stress_history.png", "calibration.png", "rve_study.png"):
-        assert (tmp_path / "sq" / png).stat().st_size > 10_000
+    from _figures import assert_drawn
+    sq = tmp_path / "sq"
+    # micro (alpha 0.5) and averaged (alpha 0.7) histograms with the target line, for sxx and syy
+    assert_drawn(sq / "stress_histograms.png", (1100, 440), 2, [("tab:blue", 0.5), ("tab:orange", 0.7), "k"])
+    assert_drawn(sq / "stress_history.png", (770, 440), 1, ["tab:blue", "tab:red"])
+    assert_drawn(sq / "calibration.png", (1100, 440), 1, ["tab:blue", "tab:red", "k", "tab:purple"])
+    assert_drawn(sq / "rve_study.png", (1100, 440), 2, ["C0", "k"])
 
 
 def test_rotated_principal_stresses_in_an_l_shaped_zone(tmp_path):
@@ -119,7 +127,7 @@ def test_a_poisson_ratio_bonded_discs_cannot_reach_is_refused(tmp_path):
 def test_reaction_correction_restores_boundary_particles(square_zone):
     """With the correction the boundary particles' micro stress is on the interior's level."""
     scene, target, zone = square_zone
-    res = install(zone, 12.53e9, 0.2423, scene)
+    res = install(zone, 12.53e9, 0.2423, scene, scene["install"]["strategy"])
     plain = dstress.voigt(res.solver.micro_stress(corrected=False))
     b = zone.boundary
     ratio_plain = plain[b, 1].mean() / plain[~b, 1].mean()
@@ -132,13 +140,7 @@ def test_static_strategy_is_the_state_strategy_a_relaxes_to(square_zone):
     particle's averaged stress within 1 % of the target's norm (issue: static solver)."""
     scene, target, zone = square_zone
     sc = {**scene, "install": dict(scene["install"], relax_time=0.05)}
-    import coupling.install as ci
-    old = ci.RELAX_RATIO
-    ci.RELAX_RATIO = 1e-7
-    try:
-        a_run = install(zone, 12.53e9, 0.2423, sc, strategy="A")
-    finally:
-        ci.RELAX_RATIO = old
+    a_run = install(zone, 12.53e9, 0.2423, sc, "A", relax_ratio=1e-7)
     s_run = install(zone, 12.53e9, 0.2423, sc, strategy="static")
     assert a_run.quasi_static and s_run.quasi_static and s_run.steps == 0
     norm = np.linalg.norm(target.constant[:2])
@@ -162,10 +164,10 @@ def test_static_strategy_carries_the_weight_of_a_geostatic_zone(tmp_path):
 
 
 def test_auto_picks_static_only_where_bonds_cannot_break():
-    from coupling.plan import choose_strategy
+    from coupling.physics.strategies import choose
     s = _scene(SQUARE, install={"strategy": "auto"})
-    assert choose_strategy(s)[0] == "static"
+    assert choose(s)[0].name == "static"
     s = _scene(SQUARE, install={"strategy": "auto"}, contact={"tensile_strength": 5e5})
-    strategy, why = choose_strategy(s)
-    assert strategy == "A" and "break" in why
-    assert choose_strategy(_scene(SQUARE, install={"strategy": "B"}))[0] == "B"
+    strategy, why = choose(s)
+    assert strategy.name == "A" and "break" in why
+    assert choose(_scene(SQUARE, install={"strategy": "B"}))[0].name == "B"

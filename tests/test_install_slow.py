@@ -3,7 +3,7 @@ from pathlib import Path
 
 import pytest
 
-from coupling.run import run_scene
+from coupling.commands.run import run_scene
 from coupling.scene import load_scene
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from coupling.calibration import Relations, next_parameters
-from coupling.inverse import AffineMap, FieldMap, free_loops
+from coupling.physics.calibration import Relations, next_parameters
+from coupling.physics.inverse import AffineMap, FieldMap, free_loops
 from fem.elasticity import strain_from_stress
 
 E, NU = 16.5e9, 0.19

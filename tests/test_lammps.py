@@ -10,15 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coupling import lammps_engine
+from coupling.lammps import engine as lammps_engine
 from coupling.cli import main
-from coupling.export import export_lammps
-from coupling.install import Zone, install_static
-from coupling.lammps_export import export
-from coupling.lammps_results import compare, contact_micro_stress, read_bonds, read_dump
-from coupling.run import relations
+from coupling.commands.export import export_lammps
+from coupling.physics.strategies import install_static
+from coupling.physics.zone import Zone
+from coupling.lammps.export import export
+from coupling.lammps.results import compare, contact_micro_stress, read_bonds, read_dump
+from coupling.physics.calibration import relations
 from coupling.scene import load_scene
-from coupling.target import build_target
+from coupling.physics.target import build_target
 from dem.calibrate import lattice_moduli
 from dem.lattice import hexagonal_lattice
 from dem.stiffness import assemble
@@ -256,7 +257,7 @@ def test_run_with_output_lammps_writes_the_export_beside_the_report(tmp_path):
     scene["domain"]["polygon"] = [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]
     scene["install"].update(strategy="static", rve_factor=3.0)
     scene["output"].update(lammps=True, vtk=False)
-    from coupling.run import run_scene
+    from coupling.commands.run import run_scene
 
     report = run_scene(scene, out=tmp_path / "run", progress=False)
     assert "lammps" in report["files"]

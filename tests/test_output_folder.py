@@ -1,7 +1,7 @@
 """The output-folder rule: insitu replaces only its own earlier output, and nothing of the user's goes.
 
 Every case runs through the command line (``insitu run``, ``pack``, ``export``,
-``bench``, ``relations``) or through :func:`coupling.folder.output_folder`;
+``bench``, ``relations``) or through :func:`coupling.report.folder.output_folder`;
 a refused folder must be refused before any work (the scene's far field is
 not even solved), with exit 2 and one message naming the folder.
 """
@@ -12,7 +12,7 @@ import sys
 
 import pytest
 
-from coupling import folder as fo
+from coupling.report import folder as fo
 
 from _scenes import SMALL_RUN, STATIC
 

@@ -4,6 +4,7 @@ The wheel is built from the source tree, installed into a folder of its own
 and used from an unrelated working folder, so nothing can be found through
 the repository (``examples/``, ``dem/data/``) by accident.
 """
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -19,7 +20,10 @@ ROOT = Path(__file__).resolve().parent.parent
 def installed(tmp_path_factory):
     """(site folder, wheel path): the project's wheel installed on its own, without dependencies."""
     tmp = tmp_path_factory.mktemp("wheel")
-    p = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp), str(ROOT)],
+    src = tmp / "src"                  # a copy: building writes build/ and *.egg-info beside the sources
+    shutil.copytree(ROOT, src, ignore=shutil.ignore_patterns(".git", "build", "out", "*.egg-info", "__pycache__",
+                                                              ".pytest_cache", "tests"))
+    p = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(tmp), str(src)],
                        capture_output=True, text=True)
     if p.returncode != 0:
         pytest.fail(f"pip wheel failed:\n{p.stderr[-2000:]}")
@@ -41,7 +45,7 @@ def test_the_wheel_holds_every_module_and_data_file(installed):
 
 def test_the_installed_package_runs_its_benches_from_anywhere(installed, tmp_path):
     site, _ = installed
-    code = ("import coupling, coupling.tradeoff as t; s = t.paper_square(); "
+    code = ("import coupling, coupling.commands.tradeoff as t; s = t.paper_square(); "
             "assert coupling.__file__.startswith(%r), coupling.__file__; "
             "print(s['name'], len(s['domain']['polygon']))" % str(site))
     p = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True,

@@ -98,6 +98,10 @@ def test_render_through_paraview(outputs, tmp_path):
     p = subprocess.run(["xvfb-run", "-a", PVPYTHON, str(script("render_tunnel.py")), str(out), str(png)],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0 and png.is_file(), p.stderr
-    import matplotlib.image
-    img = matplotlib.image.imread(png)
-    assert img.shape[0] > 500 and img[..., :3].std() > 0.05         # drawn, not blank
+    from _figures import count, read
+    img = read(png)
+    assert img.shape[:2] == (760, 900)
+    # the discs coloured from the cool (blue) to the warm (red) end of the map, the interface in black
+    r, b = img[..., 0], img[..., 2]
+    assert np.count_nonzero(b > r + 0.3) > 2000 and np.count_nonzero(r > b + 0.3) > 2000
+    assert count(img, "k", tol=0.1) > 200 and count(img, "w", tol=0.02) > 10000

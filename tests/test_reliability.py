@@ -232,7 +232,7 @@ def test_a_nan_during_a_run_exits_4_naming_the_particle(tmp_path, monkeypatch, c
 
 # ----------------------------------------------------------------- resources
 def test_a_scene_beyond_the_machine_memory_is_refused_with_the_estimate(tmp_path):
-    from coupling.plan import memory_estimate, memory_needed
+    from coupling.scene.plan import memory_estimate, memory_needed
     from coupling.scene import SceneError, domain_loops, load_scene
     scene = tmp_path / "huge.toml"
     scene.write_text(SCENE.format(seed=1).replace("mean_radius = 0.0406", "mean_radius = 0.00002"))
@@ -253,11 +253,11 @@ def test_a_scene_beyond_the_machine_memory_is_refused_with_the_estimate(tmp_path
 
 def test_memory_estimate_is_close_to_what_a_packing_takes():
     """The estimate's disc count against a real packing of the paper's square (the bytes follow from it)."""
-    from coupling.plan import memory_estimate
-    from coupling.install import prepare_zone
-    from coupling.plan import plan_scene
+    from coupling.scene.plan import memory_estimate
+    from coupling.physics.zone import prepare_zone
+    from coupling.scene.plan import plan_scene
     from coupling.scene import load_scene
-    from coupling.target import build_target
+    from coupling.physics.target import build_target
     from pathlib import Path
     sc = load_scene(Path(__file__).parent.parent / "examples" / "paper_square.toml")
     n, _ = memory_estimate(sc, 25.0)
@@ -330,7 +330,7 @@ def test_runs_killed_at_random_moments_leave_previous_or_new_results(tmp_path):
 
 def test_a_signal_at_the_swap_itself_leaves_one_complete_folder(tmp_path, monkeypatch, request):
     """Where the system cannot exchange two folders atomically: SIGINT between the two renames waits."""
-    from coupling import folder as output
+    from coupling.report import folder as output
     target = tmp_path / "out"
     with output.output_folder(target) as stage:
         (stage / "a.txt").write_text("previous")
@@ -356,7 +356,7 @@ def test_a_signal_at_the_swap_itself_leaves_one_complete_folder(tmp_path, monkey
 
 
 def test_the_swap_is_atomic_where_the_system_can_exchange(tmp_path):
-    from coupling import folder as output
+    from coupling.report import folder as output
     if output._renameat2() is None:
         pytest.skip("no renameat2 here (not Linux): the two-rename swap is tested above")
     a, b = tmp_path / "a", tmp_path / "b"

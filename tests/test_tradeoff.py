@@ -1,14 +1,15 @@
 """The speed-accuracy sweep: its front, and the methods converging to the same relaxed state."""
-import numpy as np
+from coupling.commands import tradeoff
+from coupling.report import plots
 
-from coupling import tradeoff
+from _figures import assert_drawn
 
 
 def test_pareto_front_keeps_only_undominated_runs():
     rows = [{"seconds": 1.0, "method_field_error": 1e-2}, {"seconds": 2.0, "method_field_error": 1e-3},
             {"seconds": 3.0, "method_field_error": 5e-3}, {"seconds": 0.5, "method_field_error": 1e-1},
             {"seconds": 2.0, "method_field_error": 2e-3}]
-    assert tradeoff.pareto(rows) == [3, 0, 1]
+    assert plots.pareto(rows) == [3, 0, 1]
 
 
 def test_sweep_rows_on_a_small_square(tmp_path):
@@ -18,18 +19,19 @@ def test_sweep_rows_on_a_small_square(tmp_path):
              "virgin_stress": {"kind": "uniform", "sxx": -1.33e6, "syy": -6.0e6},
              "domain": {"polygon": [[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]]},
              "particles": {"mean_radius": 0.0406}}
-    variants = [("static", "static", {}, None), ("A", "A", {"damping": {"alpha": 0.7, "xi": 0.1}}, 1e-5),
-                ("A", "A", {"damping": {"alpha": 0.7, "xi": 0.1}}, 3e-2)]
+    variants = [("static", {}, None), ("A", {"damping": {"alpha": 0.7, "xi": 0.1}}, 1e-5),
+                ("A", {"damping": {"alpha": 0.7, "xi": 0.1}}, 3e-2)]
     rows = list(tradeoff.sweep(scene, kn=12.55e9, kt_kn=0.24, variants=variants))
+    assert [r["method"] for r in rows] == ["static", "A", "A"]
     assert rows[0]["method_error"] == 0.0 and rows[0]["steps"] == 0
     tight, loose = rows[1], rows[2]
     assert tight["method_error"] <= 1e-3 and tight["method_field_error"] <= 2e-3
     assert loose["steps"] < tight["steps"] and loose["method_field_error"] > 3 * tight["method_field_error"]
     path = tradeoff.write_csv(tmp_path / "t.csv", rows)
     assert path.read_text().splitlines()[0].startswith("bench,scene,particles,method")
-    tradeoff.plot(tmp_path / "t.png", rows)
-    import matplotlib.image
-    assert np.asarray(matplotlib.image.imread(tmp_path / "t.png")).std() > 0.01
+    plots.tradeoff(tmp_path / "t.png", rows)
+    # both series are drawn (alpha 0.8): static (C0, one square) and A (C1, two circles); the front in black
+    assert_drawn(tmp_path / "t.png", (990, 660), 1, [("C0", 0.8), ("C1", 0.8), "k"], least=20)
 
 
 def test_stability_rows_detect_steps_beyond_the_limit():
@@ -40,6 +42,7 @@ def test_stability_rows_detect_steps_beyond_the_limit():
              "domain": {"polygon": [[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]},
              "particles": {"mean_radius": 0.03}, "install": {"relax_time": 3e-3}}
     rows = list(tradeoff.stability(scene, 12.55e9, 0.24, factors=(0.8, 1.5), damping=((0.7, 0.1), (0.4, 0.8))))
+    assert [(r["alpha"], r["dt_safety"]) for r in rows] == [(0.7, 0.8), (0.7, 1.5), (0.4, 0.8), (0.4, 1.5)]
     for r in rows:
         if r["dt_safety"] == 0.8:
             assert r["stable"] and r["quasi_static"] and r["method_field_error"] < 2e-3

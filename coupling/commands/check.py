@@ -10,12 +10,12 @@ import math
 
 import numpy as np
 
-import dem
-from dem.geometry import domain_area
-from dem.packing import pack, prepare_loops, zone_inradius
+from dem.packing import pack, zone_inradius
+from geometry import domain_area, prepare_loops
 
-from .install import RELAX_CAP
-from .plan import plan_scene, size_text
+from ..physics.dem_setup import bonded_assembly, contact_law, explicit_solver, step_counts
+from ..physics.strategies import STRATEGIES
+from ..scene.plan import plan_scene
 
 #: discs of the sample packing that measures the time step and the throughput
 SAMPLE_DISCS = 2000
@@ -32,16 +32,12 @@ RELAX_TYPICAL = 1.0
 
 
 def _sample(scene, kn, kt_kn):
-    """A square sample packing with the scene's radii, bonded: (assembly, law, damping)."""
-    p, c, d = scene["particles"], scene["contact"], scene["damping"]
+    """A square sample packing with the scene's radii, bonded, and its law: (assembly, law)."""
+    p = scene["particles"]
     r0, cv = p["mean_radius"], p["cv"]
     side = math.sqrt(SAMPLE_DISCS * math.pi * r0**2 * (1 + cv**2) / 0.91)
     x, r = pack([np.array([[0, 0], [side, 0], [side, side], [0, side]], float)], r0, cv, seed=p["seed"])
-    density = scene["material"]["density"] / 0.91
-    a = dem.Assembly.from_discs(x, r, density)
-    dem.bond(a, c["tolerance"] * r.min())
-    law = dem.ContactLaw(kn, kt_kn * kn)
-    return a, law, dem.Damping(d["alpha"], d["alpha"], d["xi"], d["xi"])
+    return bonded_assembly(x, r, scene["material"]["density"] / 0.91, False, scene), contact_law(scene, kn, kt_kn)
 
 
 def check_scene(source, sample=True):
@@ -77,19 +73,17 @@ def check_scene(source, sample=True):
     }
     if not sample:
         return out
-    a, law, damping = _sample(scene, kn, kt_kn)
-    solver = dem.ExplicitSolver(a, law, damping, dt_safety=s_in["dt_safety"],
-                                allow_unstable=s_in["allow_unstable"])
-    dt = solver.dt
-    n_load = max(1, math.ceil(s_in["loading_time"] / dt))
+    a, law = _sample(scene, kn, kt_kn)
+    dt = explicit_solver(a, law, scene).dt
+    n_load, n_relax_max = step_counts(scene, dt)
     n_relax = math.ceil(s_in["relax_time"] / dt)
     per_run = (n_load + RELAX_TYPICAL * n_relax) * n * SECONDS_PER_PARTICLE_STEP
-    per_run_max = (n_load + RELAX_CAP * n_relax) * n * SECONDS_PER_PARTICLE_STEP
-    if strategy == "static":
+    per_run_max = (n_load + n_relax_max) * n * SECONDS_PER_PARTICLE_STEP
+    if not STRATEGIES[strategy].explicit:
         per_run = per_run_max = n * SECONDS_PER_STATIC_DISC
     out.update({
         "dt": float(dt),
-        "steps": {"loading": n_load, "relaxation_min": n_relax, "relaxation_max": math.ceil(RELAX_CAP * n_relax)},
+        "steps": {"loading": n_load, "relaxation_min": n_relax, "relaxation_max": n_relax_max},
         "seconds": {"packing": n / PACKING_RATE, "per_run": per_run,
                     "per_run_max": per_run_max,
                     "typical": n / PACKING_RATE + (2 if s_in["calibrate"] else 1) * per_run},
@@ -115,26 +109,3 @@ def _needs(scene, target, n):
                    "averaged figures little (paper square: CV of the averaged syy 0.020 at 4 000 discs, 0.016 at "
                    "50 000) -- keep them if the later excavation needs the resolution")
     return out
-
-
-def format_check(c):
-    """The one-screen text of :func:`check_scene`."""
-    s = c["seconds"]
-    head = [
-        f"{c['name']}: scene valid",
-        f"target     {c['target']}",
-        f"DEM zone   {c['zone_area']:.4g} m2, about {c['particles']} particles",
-        f"contact    kn = {c['contact']['kn']:.4g} Pa, kt/kn = {c['contact']['kt_kn']:.4f} ({c['contact']['source']})",
-        f"memory     about {size_text(c['memory_bytes'])} at the packing's peak ({size_text(c['memory_available_bytes'])} "
-        f"available)",
-    ]
-    if s is None:
-        return "\n".join(head + [f"warning: {w}" for w in c["warnings"]])
-    return "\n".join(head + [
-        ("strategy   static: one sparse solve per run, no time steps" if c["strategy"] == "static" else
-         f"time step  {c['dt']:.3g} s; loading {c['steps']['loading']} steps, relaxation until quasi-static, "
-         f"~{c['steps']['relaxation_min']} steps (relax_time), at most {c['steps']['relaxation_max']}"),
-        f"time       packing ~{s['packing']:.0f} s, each installation run ~{s['per_run']:.0f} s "
-        f"(at most {s['per_run_max']:.0f} s); "
-        f"~{s['typical']:.0f} s in all with {'a calibration of usually 1-2 runs' if c['calibrate'] else 'one run'}",
-    ] + [f"warning: {w}" for w in c["warnings"]])

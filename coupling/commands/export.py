@@ -7,13 +7,13 @@ files into ``<out>/lammps`` from its own (explicit) run.
 """
 from pathlib import Path
 
-from .folder import output_folder
-from .install import prepare_zone
-from .lammps_export import export
-from .plan import plan_scene, relations
-from .progress import Progress
-from .run import calibrate, central_particle
-from .scene import input_files, load_scene
+from ..lammps.export import export
+from ..physics.calibration import relations
+from ..physics.installation import install_scene
+from ..report.folder import output_folder
+from ..report.progress import Progress
+from ..scene import input_files, load_scene
+from ..scene.plan import plan_scene
 
 
 def export_lammps(source, out, progress=True):
@@ -34,18 +34,15 @@ def export_lammps(source, out, progress=True):
         The content of ``insitu_lammps.json``.
     """
     scene = load_scene(source)
+    bars = (lambda label: Progress(label, enabled=progress))
     with output_folder(Path(out), protect=input_files(scene), command="export lammps") as stage:
-        bar = Progress("target", enabled=progress)
+        bar = bars("target")
         plan = plan_scene(scene, strategy="static")          # tuned on the static equilibrium
         bar.done(plan.target.kind)
-        bar = Progress("pack", enabled=progress)
-        zone = prepare_zone(plan)
-        bar.done(f"{len(zone.r)} discs")
-        result, _, iterations, _ = calibrate(plan, zone, [central_particle(zone)], progress)
-        last = iterations[-1]
-        bar = Progress("export", enabled=progress)
-        meta = export(stage, zone, last["kn"], last["kt_kn"], scene, plan.target, result, relations(),
-                      strategy=scene["install"]["strategy"])
+        inst = install_scene(plan, bars)
+        bar = bars("export")
+        meta = export(stage, inst.zone, inst.last.kn, inst.last.kt_kn, scene, plan.target, inst.result,
+                      relations(), strategy=scene["install"]["strategy"])
     bar.done(f"{meta['n_particles']} discs, {meta['n_bonds']} bonds, Kr {meta['mapping']['Kr']:.4g}, "
              f"Ks {meta['mapping']['Ks']:.4g}")
     return meta

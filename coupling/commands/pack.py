@@ -5,13 +5,16 @@ from pathlib import Path
 import numpy as np
 
 from dem.neighbours import pairs_within_gap
-from dem.packing import pack
-from dem.packing_quality import packing_statistics
+from dem.packing import BYTES_PER_DISC, pack
+from dem.packing.quality import packing_statistics
+from dem.resources import available_memory
 
-from .folder import output_folder
-from .output import plot_contact_directions, plot_radius_histogram, write_json, write_particles_vtp
-from .plan import scene_names
-from .scene import SceneError, domain_loops, input_files
+from ..report import plots, vtk
+from ..report.files import write_json
+from ..report.folder import output_folder
+from ..scene import SceneError, domain_loops, input_files
+from ..scene.load import scene_names
+from ..scene.plan import memory_needed
 
 
 def pack_scene(scene, out):
@@ -29,11 +32,6 @@ def pack_scene(scene, out):
     dict
         The content of packing.json.
     """
-    from dem.packing import BYTES_PER_DISC
-    from dem.resources import available_memory
-
-    from .plan import memory_needed
-
     loops = domain_loops(scene)
     with output_folder(out, protect=input_files(scene), command="pack") as stage:
         have = available_memory()
@@ -51,10 +49,10 @@ def pack_scene(scene, out):
         stats["warnings"] = quality_warnings(stats, p["cv"])
         pi, pj, _ = pairs_within_gap(x, r, tol * r.min())
         write_json(stage / "packing.json", stats)
-        write_particles_vtp(stage / "packing.vtp", x, r)
-        plot_radius_histogram(stage / "radius_histogram.png", r, title=f"{scene['name']}: radii")
-        plot_contact_directions(stage / "contact_directions.png", x, pi, pj,
-                                title=f"{scene['name']}: bond directions")
+        vtk.packing(stage / "packing.vtp", x, r)
+        plots.radius_histogram(stage / "radius_histogram.png", r, title=f"{scene['name']}: radii")
+        plots.contact_directions(stage / "contact_directions.png", x, pi, pj,
+                                 title=f"{scene['name']}: bond directions")
     return stats
 
 
@@ -69,7 +67,7 @@ def quality_warnings(stats, cv):
     Parameters
     ----------
     stats : dict
-        :func:`dem.packing_quality.packing_statistics`.
+        :func:`dem.packing.quality.packing_statistics`.
     cv : float
         The requested coefficient of variation.
 
@@ -93,29 +91,6 @@ def quality_warnings(stats, cv):
         out.append(f"boundary not covered: a stretch of {stats['largest_uncovered_stretch']:.3g} m "
                    "has no disc within the bond tolerance")
     return out
-
-
-def table1(stats, name):
-    """The statistics in the layout of the paper's Table 1 (a text block)."""
-    rad = stats["radius"]
-    rows = [
-        ("Number of particles", f"{stats['n_particles']:d}"),
-        ("Mean radius (mm)", f"{rad['mean'] * 1e3:.2f}"),
-        ("Standard deviation (mm)", f"{rad['std'] * 1e3:.2f}"),
-        ("Coefficient of variation - CV", f"{rad['cv']:.3f}"),
-        ("Minimum radius (mm)", f"{rad['min'] * 1e3:.2f}"),
-        ("Maximum radius (mm)", f"{rad['max'] * 1e3:.2f}"),
-        ("Porosity", f"{stats['porosity']:.3f}"),
-        ("Coordination number", f"{stats['coordination_number']:.2f}"),
-        ("Max overlap / smaller radius", f"{stats['max_overlap_ratio']:.3f}"),
-        ("Max protrusion / radius", f"{stats['max_protrusion_ratio']:.3f}"),
-        ("Rattlers (< 2 bonds)", f"{stats['rattler_fraction']:.4f}"),
-        ("Fabric anisotropy", f"{stats['fabric_anisotropy']:.4f}"),
-        ("Packing time (s)", f"{stats['seconds']:.2f}"),
-    ]
-    width = max(len(a) for a, _ in rows)
-    lines = [f"{'Description':<{width}}  {name}"] + [f"{a:<{width}}  {b}" for a, b in rows]
-    return "\n".join(lines)
 
 
 def default_out(scene):

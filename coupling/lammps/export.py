@@ -43,8 +43,10 @@ import numpy as np
 
 import dem
 
-from .calibration import frob, next_parameters
-from .install import RELAX_CAP, RELAX_RATIO, G, install_static, make_assembly, summary
+from ..physics.calibration import next_parameters
+from ..physics.dem_setup import RELAX_RATIO, G, explicit_solver, make_assembly, step_counts
+from ..physics.statistics import frob, summary
+from ..physics.strategies import STRATEGIES, install_static
 
 SCHEMA = "insitu.lammps/1"
 #: bond types the contact damping is binned into, by the pairs' reduced mass
@@ -127,17 +129,16 @@ def export(out, zone, kn, kt_kn, scene, target, reference, relations, strategy=N
     """
     out = Path(out)
     strategy = strategy or scene["install"]["strategy"]
-    strategy = strategy if strategy in ("A", "B") else "A"
+    if strategy not in STRATEGIES or not STRATEGIES[strategy].explicit:     # LAMMPS runs an explicit one
+        strategy = next(name for name, s in STRATEGIES.items() if s.explicit)
     ref_stats = summary(zone, reference, target)
-    ref_avg = [ref_stats["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")]
-    kr, ks, tuning = bpm_stiffness(zone, kn, kt_kn, scene, ref_avg, relations)
+    kr, ks, tuning = bpm_stiffness(zone, kn, kt_kn, scene, ref_stats.averaged.mean, relations)
     a, law, damping = make_assembly(zone, kr, ks / kr, scene)
     bonded = a.state == dem.BONDED
     pi, pj = a.pi[bonded], a.pj[bonded]
     m_ij = a.mass[pi] * a.mass[pj] / (a.mass[pi] + a.mass[pj])
     btype, m_type = _damping_types(m_ij)
-    s_in = scene["install"]
-    dt = dem.ExplicitSolver(a, law, damping, dt_safety=s_in["dt_safety"], allow_unstable=s_in["allow_unstable"]).dt
+    dt = explicit_solver(a, law, scene, damping).dt
     params = _run_parameters(scene, strategy, dt, kr, ks, m_ij, m_type, zone, reference)
     c, d = scene["contact"], scene["damping"]
     warnings = []
@@ -159,7 +160,7 @@ def export(out, zone, kn, kt_kn, scene, target, reference, relations, strategy=N
                     "damping_types": len(m_type), "alpha": d["alpha"], "xi": d["xi"],
                     "friction": c["friction"], "gravity": bool(zone.gravity),
                     "breakable": False},
-        "insitu": {k: ref_stats[k] for k in STATISTICS},
+        "insitu": {k: ref_stats.as_report()[k] for k in STATISTICS},
         "insitu_method": "static" if reference.solver is None else strategy,
         "warnings": warnings,
         "files": ["in.insitu", "data.insitu", "insitu_lammps.json", "insitu_lammps.npz"],
@@ -170,12 +171,12 @@ def export(out, zone, kn, kt_kn, scene, target, reference, relations, strategy=N
 
 def _run_parameters(scene, strategy, dt, kr, ks, m_ij, m_type, zone, reference):
     """The numbers ``in.insitu`` is written from (see :func:`input_script`); ``dt`` insitu's step [s]."""
-    s_in, c, d = scene["install"], scene["contact"], scene["damping"]
+    c, d = scene["contact"], scene["damping"]
     dt = float(dt)
-    n_load = max(1, math.ceil(s_in["loading_time"] / dt))
+    n_load, n_relax = step_counts(scene, dt)
     return {
         "strategy": strategy, "dt": dt, "n_load": n_load, "load_time": n_load * dt,
-        "n_relax": math.ceil(RELAX_CAP * s_in["relax_time"] / dt), "relax_ratio": RELAX_RATIO,
+        "n_relax": n_relax, "relax_ratio": RELAX_RATIO,
         "kr": kr, "ks": ks, "alpha": d["alpha"], "friction": c["friction"],
         "gravity": G if zone.gravity else 0.0,
         "bond_damping": [2 * d["xi"] * math.sqrt(kr * m) for m in m_type],
@@ -235,7 +236,7 @@ def input_script(p):
     bond_coeffs = "\n".join(
         f"bond_coeff {k} {p['kr']:.17g} {p['ks']:.17g} 0.0 0.0 1e300 1e300 1e300 1e300 {gn:.17g} 0.0 0.0 0.0"
         for k, gn in enumerate(p["bond_damping"], start=1))
-    moving = "all" if p["strategy"] == "A" else "held"
+    moving = "all" if STRATEGIES[p["strategy"]].moving == "all" else "held"
     kt_ratio = p["ks"] / p["kr"]
     gravity = (f"fix weight all gravity {p['gravity']:.17g} vector 0.0 -1.0 0.0\n" if p["gravity"] else "")
     return f"""# insitu: installation of the virgin stress by inverse displacement (strategy {p['strategy']})

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from dem import stress as dstress
+from dem.stress import COMPONENTS
 
-from .calibration import frob
-from .install import field_error, state_statistics
-from .lammps_export import SCHEMA
+from ..physics.statistics import frob, state_statistics
+from .export import SCHEMA
 
 COLUMNS = ("id", "type", "radius", "x", "y", "fx", "fy", "tqz", "c_stress[1]", "c_stress[2]", "c_stress[4]")
 
@@ -145,7 +145,7 @@ def _load_json(path):
         if not isinstance(meta.get(key), (kind, int) if kind is float else kind) or isinstance(meta.get(key), bool):
             raise ResultsError(f"{path}: {key}: missing or not a {kind.__name__}")
     try:
-        [float(meta["insitu"]["averaged"][c]["mean"]) for c in ("sxx", "syy", "sxy")]
+        [float(meta["insitu"]["averaged"][c]["mean"]) for c in COMPONENTS]
     except (KeyError, TypeError, ValueError):
         raise ResultsError(f"{path}: insitu.averaged: expected insitu's averaged means (sxx, syy, sxy)") from None
     return meta
@@ -200,14 +200,14 @@ def compare(folder):
 
     micro = corrected(contact_micro_stress(x, r, i, j, force))
     averaged = dstress.rve_average(x, r, micro, side["loops"], meta["rve_radius"])
-    stats = state_statistics(micro, averaged, side["target"])
-    stats["field_error"], _ = field_error(x, averaged, side["target"], side["loops"], meta["rve_radius"])
+    st = state_statistics(micro, averaged, side["target"], x, side["loops"], meta["rve_radius"])
+    stats = st.as_report()
     per_atom = np.column_stack([dump["c_stress[1]"], dump["c_stress[2]"], dump["c_stress[4]"]])
     stats["micro_lammps"] = dstress.statistics(corrected(per_atom / (np.pi * r**2)[:, None]))
     stats["n_particles"] = int(len(r))
-    ins = np.array([meta["insitu"]["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")])
-    got = np.array([stats["averaged"][c]["mean"] for c in ("sxx", "syy", "sxy")])
-    diff = {c: float((got[k] - ins[k]) / frob(ins)) for k, c in enumerate(("sxx", "syy", "sxy"))}
+    ins = np.array([meta["insitu"]["averaged"][c]["mean"] for c in COMPONENTS])
+    got = st.averaged.mean
+    diff = {c: float((got[k] - ins[k]) / frob(ins)) for k, c in enumerate(COMPONENTS)}
     diff["norm"] = float(frob(got - ins) / frob(ins))
     stats["insitu_difference"] = diff
     stats["lammps"] = _status(folder, meta, dump["step"])

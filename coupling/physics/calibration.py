@@ -13,10 +13,25 @@ for that reason); kn scales both. Each iteration corrects both: kt/kn by the
 measured ratio ``d/m`` (through the relation nu(kt/kn) of the shipped table on
 the first step, by the secant of the measured ratios after), kn by ``1/m``
 and the table's K2/kn at the old and new kt/kn.
+
+:func:`calibrate` is the loop: static tuning steps, then the scene's own
+strategy, which always runs last.
 """
 from dataclasses import dataclass
 
 import numpy as np
+
+from dem.stress import COMPONENTS
+
+from .statistics import frob, summary
+
+#: most static tuning steps of the calibration before the scene's strategy runs
+MAX_TUNING = 6
+#: most runs of the scene's explicit strategy (A, B) in the calibration
+MAX_RUNS = 3
+#: the static tuning aims at this fraction of ``accuracy``, so that the explicit run that follows (its
+#: state differs from the static one by the geometric non-linearity, ~4e-4 on the paper's square) lands within
+TUNE_MARGIN = 0.5
 
 
 @dataclass
@@ -46,13 +61,6 @@ class Relations:
 def _parts(s):
     s = np.asarray(s, float)
     return 0.5 * (s[0] + s[1]), np.array([0.5 * (s[0] - s[1]), s[2]])
-
-
-def frob(s):
-    """Frobenius norm of plane stresses ``(..., 3)`` = (sxx, syy, sxy): a float for one, an array for many."""
-    s = np.asarray(s, float)
-    n = np.sqrt(s[..., 0] ** 2 + s[..., 1] ** 2 + 2 * s[..., 2] ** 2)
-    return float(n) if n.ndim == 0 else n
 
 
 def next_parameters(kn, kt_kn, averaged, target, relations, history):
@@ -96,3 +104,88 @@ def next_parameters(kn, kt_kn, averaged, target, relations, history):
     r_new = float(np.clip(r_new, lo, hi))
     kn_new = kn / m * relations.bulk(kt_kn) / relations.bulk(r_new)
     return float(kn_new), r_new
+
+
+def relations():
+    """The shipped micro-parameter relations (dem/data/micro_relations.json) as :class:`Relations`."""
+    from dem.calibrate import load_table
+
+    t = load_table()
+    return Relations(t["kt_kn"], t["E_over_kn"]["mean"], t["nu"]["mean"])
+
+
+@dataclass(frozen=True)
+class CalibrationStep:
+    """One installation run of the calibration: its parameters, its averaged means (3,) [Pa], its error."""
+
+    kn: float
+    kt_kn: float
+    averaged: np.ndarray
+    relative_error: float
+    steps: int
+    method: str
+
+    def as_dict(self):
+        """report.json's ``calibration.iterations`` entry."""
+        return {"kn": self.kn, "kt_kn": self.kt_kn, **{c: float(self.averaged[j]) for j, c in enumerate(COMPONENTS)},
+                "relative_error": self.relative_error, "steps": self.steps, "method": self.method}
+
+
+def calibrate(plan, zone, run, observe=None):
+    """The installation runs: one, or the calibration's until within accuracy.
+
+    The calibration tunes on the static equilibrium (one sparse solve a
+    step, at most :data:`MAX_TUNING`, aiming at :data:`TUNE_MARGIN` of the
+    accuracy), then runs the scene's strategy with the tuned parameters and
+    tunes on its runs while they miss (at most :data:`MAX_RUNS`). The last
+    run is always the scene's own strategy: the report's numbers come from it.
+
+    Parameters
+    ----------
+    plan : coupling.scene.plan.Plan
+    zone : coupling.physics.zone.Zone
+    run : callable
+        ``run(method, kn, kt_kn) -> Installed``: one installation run (the
+        caller's: its progress bar, its timing).
+    observe : callable, optional
+        ``observe(step, result, stats)`` after each run.
+
+    Returns
+    -------
+    result : Installed
+        The last run.
+    stats : coupling.physics.statistics.StateStatistics
+        Its statistics.
+    steps : list of CalibrationStep
+    """
+    scene, strategy = plan.scene, plan.strategy
+    s_in = scene["install"]
+    kn, kt_kn = plan.kn, plan.kt_kn
+    rel = relations() if s_in["calibrate"] else None
+    steps, history = [], []
+
+    def one(method):
+        result = run(method, kn, kt_kn)
+        stats = summary(zone, result, plan.target)
+        step = CalibrationStep(kn, kt_kn, stats.averaged.mean, stats.relative_norm, int(result.steps), method)
+        steps.append(step)
+        if observe:
+            observe(step, result, stats)
+        return result, stats
+
+    def update(stats):
+        return next_parameters(kn, kt_kn, stats.averaged.mean, stats.target, rel, history)
+
+    if s_in["calibrate"] and strategy != "static":
+        for _ in range(MAX_TUNING):
+            result, stats = one("static")
+            if stats.within(s_in["accuracy"] * TUNE_MARGIN):
+                break
+            kn, kt_kn = update(stats)
+    runs = (MAX_TUNING if strategy == "static" else MAX_RUNS) if s_in["calibrate"] else 1
+    for k in range(runs):
+        result, stats = one(strategy)
+        if not s_in["calibrate"] or stats.within(s_in["accuracy"]) or k == runs - 1:
+            break
+        kn, kt_kn = update(stats)
+    return result, stats, steps

@@ -34,6 +34,8 @@ import numpy as np
 from fem import trace_shapes
 
 SCHEMA = "insitu.handover/1"
+#: bounds of the hand-over check: resultant and nodal rms error of the mapped reactions
+FORCE_BALANCE_BOUNDS = {"resultant": 0.005, "nodal_rms": 0.05}
 #: what each array of handover.npz holds (also written into handover.json)
 ARRAYS = {
     "node_ids": "(k,) int: FE node ids in the far-field mesh (corner v < n_vertices; mid-side node "

@@ -1,115 +1,28 @@
-"""Install a virgin stress in a DEM zone: pack the stress-free shape, push it back, relax.
+"""The installation strategies, registered in one table: what runs each and what each can do.
 
-The paper's Section 5: pack A' = A - u(A) stress-free (bonds at their
-generated gaps carry nothing), move the particles at constant velocity over
-``loading_time`` to their places in the current configuration (strategy A:
-all particles, then the interior is released; strategy B: the boundary
-particles only, the interior follows through the bonds), rotations free, then
-relax with the boundary particles held until quasi-static. Micro stresses
-with the reaction correction, RVE averages at the particle centres.
+The paper's Section 5 (A, B) and the linear static equilibrium (static):
+
+* ``A``: every particle moves at constant velocity over ``loading_time`` from
+  the stress-free packing A' to its place in A, then the interior is released;
+* ``B``: only the boundary particles are driven, the interior follows through
+  the bonds;
+* after A or B the boundary is held and the assembly relaxes until
+  quasi-static (the unbalanced-force ratio below :data:`RELAX_RATIO`);
+* ``static``: the relaxed state solved directly (:func:`dem.static.solve_static`).
+
+Micro stresses with the reaction correction, RVE averages at the particle
+centres. :data:`STRATEGIES` is read by the run, the check, the LAMMPS export
+and the benchmarks; ``auto`` is resolved by :func:`choose`.
 """
 import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-import dem
+from dem import BROKEN
 from dem import stress as dstress
-from dem.geometry import boundary_distance, domain_area
-from dem.packing import pack
-from dem.packing_quality import packing_statistics
 
-from . import handover
-from .calibration import frob
-
-#: quasi-static: the mean unbalanced force of the free particles below this fraction of the mean pair force
-RELAX_RATIO = 1e-4
-#: the relaxation goes on past ``relax_time`` until quasi-static, up to this many times it (a zone 20 m
-#: tall needs about 17 ms where the paper's 5 m square needs 7)
-RELAX_CAP = 10.0
-G = 9.81
-
-
-@dataclass
-class Zone:
-    """The packed zone: stress-free and target positions of every particle.
-
-    Attributes
-    ----------
-    loops, free : list of (m, 2) arrays
-        The zone in the current and in the stress-free configuration [m].
-    x_free, x_target : (n, 2) float
-        Particle centres as packed (in A') and where they must go (in A) [m].
-    r : (n,) float
-        Radii [m].
-    boundary : (n,) bool
-        Particles held during relaxation: touching the boundary (within the
-        bond tolerance), except where the far field's edge is traction-free.
-    free_surface : (n,) bool
-        Particles touching a traction-free edge (the ground surface, an
-        opening of the far-field mesh): free like the interior.
-    density : float
-        Particle density rho / (1 - porosity) [kg/m^3].
-    gravity : bool
-        Particles carry their weight.
-    porosity : float
-        Of the packing in A'.
-    dmap : AffineMap or FieldMap
-    seconds : float
-        Packing time [s].
-    """
-
-    loops: list
-    free: list
-    x_free: np.ndarray
-    r: np.ndarray
-    x_target: np.ndarray
-    boundary: np.ndarray
-    density: float
-    gravity: bool
-    porosity: float
-    dmap: object
-    seconds: float = 0.0
-    free_surface: np.ndarray = None
-
-
-def prepare_zone(plan):
-    """Packing of the stress-free shape A' and the target positions (steps 1-3 of the procedure).
-
-    Parameters
-    ----------
-    plan : coupling.plan.Plan
-        The checked scene with its target, inverse displacement and stress-free loops.
-    """
-    import time
-
-    from dem.packing import BYTES_PER_DISC
-
-    scene, target, dmap, free = plan.scene, plan.target, plan.dmap, plan.free
-    m, p, c = scene["material"], scene["particles"], scene["contact"]
-    loops = target.loops
-    r0 = p["mean_radius"]
-    t0 = time.perf_counter()
-    try:
-        x_free, r = pack(free, r0, p["cv"], seed=p["seed"], max_discs=plan.memory_available / BYTES_PER_DISC)
-    except ValueError as e:
-        from .plan import scene_names
-        from .scene import SceneError
-
-        raise SceneError(scene_names(str(e))) from None
-    seconds = time.perf_counter() - t0
-    solid = np.pi * np.sum(r**2)
-    porosity = 1.0 - solid / domain_area(free)
-    tol = c["tolerance"] * r.min()
-    boundary = boundary_distance(x_free, free) - r <= tol
-    x_target = dmap.to_current(x_free)
-    free_surface = np.zeros(len(r), bool)
-    if target.farfield is not None and scene["domain"]["polygon"] is None:
-        rim = np.flatnonzero(boundary)               # on a traction-free edge of the far field: not held
-        free_surface[rim[handover.free_surface(target.farfield, x_target, rim)]] = True
-        boundary &= ~free_surface
-    return Zone(loops, free, x_free, r, x_target, boundary, m["density"] / (1.0 - porosity), target.gravity,
-                porosity, dmap, seconds, free_surface)
+from .dem_setup import RELAX_RATIO, explicit_solver, make_assembly, step_counts
 
 
 @dataclass
@@ -131,25 +44,46 @@ class Installed:
     forces: tuple = None         # (pi, pj, force on pi from pj [N/m]) of the final state
     n_overloaded: int = 0        # bonds of a static state beyond the strengths (they would break)
 
-
-def make_assembly(zone, kn, kt_kn, scene):
-    """Bonded assembly in the stress-free configuration, its law and damping."""
-    c, d = scene["contact"], scene["damping"]
-    gravity = (0.0, -G) if zone.gravity else (0.0, 0.0)
-    a = dem.Assembly.from_discs(zone.x_free.copy(), zone.r, zone.density, gravity=gravity)
-    dem.bond(a, c["tolerance"] * zone.r.min())
-    law = dem.ContactLaw(kn, kt_kn * kn, friction=c["friction"], tensile_strength=c["tensile_strength"],
-                         shear_strength=c["shear_strength"])
-    damping = dem.Damping(d["alpha"], d["alpha"], d["xi"], d["xi"])
-    return a, law, damping
+    @property
+    def n_broken(self):
+        """Bonds broken during the run."""
+        return int(np.count_nonzero(self.assembly.state == BROKEN))
 
 
-def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None, relax_ratio=None):
-    """Kinematic loading to the current configuration, then relaxation (steps 4, 6, 7).
+@dataclass(frozen=True)
+class Strategy:
+    """One way of installing the virgin stress.
+
+    Attributes
+    ----------
+    name : str
+    install : callable
+        ``install(zone, kn, kt_kn, scene, strategy=name, track=None, progress=None, relax_ratio=None)
+        -> Installed``.
+    explicit : bool
+        It runs time steps (a time step, step counts, a stability limit).
+    breakable : bool
+        Its bonds may break on the way (it follows the [contact] strengths).
+    loaded_state : bool
+        It has a loaded, not yet relaxed, state (shown in particles.pvd).
+    moving : str or None
+        Which particles the loading drives: ``"all"``, ``"boundary"`` (None: no loading).
+    """
+
+    name: str
+    install: object
+    explicit: bool
+    breakable: bool
+    loaded_state: bool
+    moving: str = None
+
+
+def install_explicit(zone, kn, kt_kn, scene, strategy="A", track=None, progress=None, relax_ratio=None):
+    """Strategies A and B: kinematic loading to the current configuration, then relaxation (steps 4, 6, 7).
 
     Parameters
     ----------
-    zone : Zone
+    zone : coupling.physics.zone.Zone
     kn : float
         Normal contact stiffness [N/m per m].
     kt_kn : float
@@ -160,8 +94,8 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None, re
         Particles whose micro stress is recorded every 20 steps.
     progress : callable, optional
         ``progress(fraction)``.
-    strategy : str, optional
-        ``"A"``, ``"B"`` or ``"static"`` (default: the scene's).
+    strategy : str
+        ``"A"`` (every particle driven) or ``"B"`` (the boundary particles only).
     relax_ratio : float, optional
         Unbalanced-force ratio that ends the relaxation (default
         :data:`RELAX_RATIO`; the trade-off benchmark varies it).
@@ -171,24 +105,18 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None, re
     Installed
     """
     s_in = scene["install"]
-    strategy = strategy or s_in["strategy"]
-    if strategy == "static":
-        return install_static(zone, kn, kt_kn, scene, progress=progress)
-    if strategy not in ("A", "B"):
-        raise ValueError(f"install.strategy: {strategy!r} is not a strategy of install (A, B or static)")
-    a, law, damping = make_assembly(zone, kn, kt_kn, scene)
-    solver = dem.ExplicitSolver(a, law, damping, dt_safety=s_in["dt_safety"],
-                                allow_unstable=s_in["allow_unstable"])
+    a, law, damp = make_assembly(zone, kn, kt_kn, scene)
+    solver = explicit_solver(a, law, scene, damp)
     dt = solver.dt
-    n_load = max(1, math.ceil(s_in["loading_time"] / dt))
-    n_relax = math.ceil(RELAX_CAP * s_in["relax_time"] / dt)
+    n_load, n_relax = step_counts(scene, dt)
     v = (zone.x_target - zone.x_free) / (n_load * dt)
-    moving = np.ones(a.n, bool) if strategy == "A" else zone.boundary
+    moving = np.ones(a.n, bool) if STRATEGIES[strategy].moving == "all" else zone.boundary
     a.prescribe_velocity(np.flatnonzero(moving), v[moving])
     total = n_load + n_relax
     # the callable returns the tracked particles' rows only, so the ids index into those rows
     tracked = {} if not track else {
         "micro": (lambda sv: dstress.voigt(sv.micro_stress(corrected=True, ids=track)), np.arange(len(track)))}
+
     def report(offset):
         return (lambda k, n: progress((offset + k) / total)) if progress else None
 
@@ -199,7 +127,7 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None, re
     loaded = {"x": a.x.copy(), "velocity": a.v.copy(), "micro": micro,
               "averaged": dstress.rve_average(a.x, a.r, micro, zone.loops, r_rve)}
     interior = np.flatnonzero(~zone.boundary)
-    if strategy == "A":
+    if STRATEGIES[strategy].moving == "all":
         a.release(interior)
     a.fix(np.flatnonzero(zone.boundary))
     relax_ratio = RELAX_RATIO if relax_ratio is None else float(relax_ratio)
@@ -215,7 +143,8 @@ def install(zone, kn, kt_kn, scene, track=None, progress=None, strategy=None, re
                      forces=(pi, pj, force))
 
 
-def install_static(zone, kn, kt_kn, scene, progress=None, lever="contact"):
+def install_static(zone, kn, kt_kn, scene, strategy="static", track=None, progress=None, relax_ratio=None,
+                   lever="contact"):
     """Strategy ``static``: the relaxed state solved directly, as the linear equilibrium of the bonds.
 
     The boundary particles get their target displacement, the others (and all
@@ -225,6 +154,8 @@ def install_static(zone, kn, kt_kn, scene, progress=None, lever="contact"):
     there is no loading history (``steps`` 0, no loaded state).
     ``lever="midpoint"`` puts the springs at the bonds' middles, as LAMMPS's
     BPM bonds act (the LAMMPS export tunes its stiffnesses with it).
+    ``strategy``, ``track`` and ``relax_ratio`` are those of every installer
+    (:data:`STRATEGIES`); a static solve has no time history to follow.
     """
     from dem.static import solve_static, static_micro_stress, static_pair_forces
 
@@ -256,65 +187,49 @@ def overloaded(x, pi, pj, force, law):
     return int(np.count_nonzero((fn > law.tensile_strength) | (np.abs(ft) > law.shear_strength)))
 
 
-def state_statistics(micro, averaged, target):
-    """report.json's ``target``, ``micro``, ``averaged`` and ``relative_error`` of a state.
-
-    Parameters
-    ----------
-    micro, averaged, target : (n, 3) float
-        Micro stress, RVE average (NaN where undefined) and target stress per
-        particle (sxx, syy, sxy) [Pa].
-    """
-    t_mean = target.mean(axis=0)
-    norm = frob(t_mean)
-    ok = ~np.isnan(averaged[:, 0])
-    avg_mean = averaged[ok].mean(axis=0)
-    rel = {k: float((avg_mean[j] - t_mean[j]) / norm) for j, k in enumerate(("sxx", "syy", "sxy"))}
-    rel["norm"] = float(frob(avg_mean - t_mean) / norm)
-    return {
-        "target": {k: float(t_mean[j]) for j, k in enumerate(("sxx", "syy", "sxy"))},
-        "micro": dstress.statistics(micro),
-        "averaged": dstress.statistics(averaged[ok]),
-        "relative_error": rel,
-    }
+def overloaded(x, pi, pj, force, law):
+    """Number of bonds whose force exceeds the law's strengths (normal tension or shear magnitude)."""
+    if math.isinf(law.tensile_strength) and math.isinf(law.shear_strength):
+        return 0
+    d = x[pj] - x[pi]
+    n = d / np.linalg.norm(d, axis=1)[:, None]
+    fn = np.einsum("ij,ij->i", force, n)                  # on i from j along i -> j: tension positive
+    ft = force[:, 1] * n[:, 0] - force[:, 0] * n[:, 1]
+    return int(np.count_nonzero((fn > law.tensile_strength) | (np.abs(ft) > law.shear_strength)))
 
 
-def field_error(x, averaged, target, loops, r_rve):
-    """report.json's ``field_error``: ‖σ̄ − σ_target‖ / ‖σ_target‖ per interior particle.
+#: the strategies by name (``[install] strategy``; ``auto`` is :func:`choose`'s)
+STRATEGIES = {
+    "A": Strategy("A", install_explicit, explicit=True, breakable=True, loaded_state=True, moving="all"),
+    "B": Strategy("B", install_explicit, explicit=True, breakable=True, loaded_state=True, moving="boundary"),
+    "static": Strategy("static", install_static, explicit=False, breakable=False, loaded_state=False),
+}
+
+
+def choose(scene):
+    """The strategy that runs and why: the scene's, or for ``auto`` the cheapest that is exact.
+
+    ``auto``: with unbreakable bonds (the default) the relaxed state is the
+    linear equilibrium of the bonds, so the first strategy that needs no time
+    steps (``static``: 16x faster than A on the paper's square, the same
+    means to 1e-5) gives it; with finite bond strengths bonds may break
+    during loading, which only an explicit strategy follows (the first: A).
 
     Returns
     -------
-    dict, (n,) bool
-        ``rms``, ``max``, ``n_interior``; the interior mask (farther than
-        ``r_rve`` from the boundary).
+    Strategy, str
     """
-    inner = dstress.interior_mask(x, loops, r_rve)
-    if not np.any(inner):
-        return {"rms": None, "max": None, "n_interior": 0}, inner
-    err = frob(averaged[inner] - target[inner]) / frob(target[inner])
-    return {"rms": float(np.sqrt(np.mean(err**2))), "max": float(err.max()), "n_interior": int(inner.sum())}, inner
+    s = scene["install"]["strategy"]
+    if s != "auto":
+        return STRATEGIES[s], "as the scene asks"
+    c = scene["contact"]
+    if math.isinf(c["tensile_strength"]) and math.isinf(c["shear_strength"]):
+        best = next(v for v in STRATEGIES.values() if not v.explicit)
+        return best, f"auto: bonds unbreakable, the relaxed state is the linear equilibrium ({best.name}: one solve)"
+    best = next(v for v in STRATEGIES.values() if v.breakable)
+    return best, f"auto: finite bond strengths, bonds may break during loading (explicit strategy {best.name})"
 
 
-def summary(zone, result, target):
-    """Statistics of a run against the target (report.json's stress keys)."""
-    a = result.assembly
-    t = target.stress_at(a.x)
-    stats = state_statistics(result.micro, result.averaged, t)
-    errors, inner = field_error(a.x, result.averaged, t, zone.loops, result.r_rve)
-    return {
-        "target": stats["target"],
-        "micro": stats["micro"],
-        "averaged": stats["averaged"],
-        "averaged_interior": dstress.statistics(result.averaged[inner]) if np.any(inner) else None,
-        "rve_radius": float(result.r_rve),
-        "relative_error": stats["relative_error"],
-        "field_error": errors,
-    }
-
-
-def packing_figures(result, zone, scene):
-    """Porosity, coordination, radii of the installed assembly in the current configuration."""
-    a = result.assembly
-    st = packing_statistics(a.x, a.r, zone.loops, tolerance_fraction=scene["contact"]["tolerance"])
-    return {"n_particles": int(a.n), "porosity": st["porosity"],
-            "coordination_number": float(2.0 * a.n_bonds / a.n), "radius": st["radius"]}
+def install(zone, kn, kt_kn, scene, strategy, **kw):
+    """Run the strategy named ``strategy`` (:data:`STRATEGIES`); keywords as :class:`Strategy.install`."""
+    return STRATEGIES[strategy].install(zone, kn, kt_kn, scene, strategy=strategy, **kw)

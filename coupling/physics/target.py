@@ -23,7 +23,8 @@ import numpy as np
 from fem import FarField, PointStress, tunnel_mesh
 from fem.farfield import G
 
-from .scene import SceneError, closest, shown
+from ..scene.load import closest, shown
+from ..scene.schema import MAX_LENGTH, MAX_STRESS, MIN_STRESS, SceneError
 
 
 @dataclass
@@ -106,8 +107,6 @@ def build_target(scene):
 
 def _points_target(scene, loops):
     """The virgin stress of a stress-points file, weighed as ``farfield.weight`` says (auto: by its gradient)."""
-    from .scene import MAX_LENGTH, MAX_STRESS
-
     ff_s = scene["farfield"]
     try:
         ps = PointStress.from_file(ff_s["points"])
@@ -192,8 +191,6 @@ def _check_covered(target, loops):
         raise SceneError(f"virgin_stress: the target is not defined over the whole DEM zone: {e}") from None
     if not np.all(np.isfinite(s)):
         raise SceneError("virgin_stress: the target stress is not finite on the DEM zone")
-    from .scene import MIN_STRESS
-
     norm = np.sqrt(s[:, 0] ** 2 + s[:, 1] ** 2 + 2 * s[:, 2] ** 2)
     if norm.max() < MIN_STRESS:
         raise SceneError(f"virgin_stress: the target stress on the DEM zone is at most {norm.max():.3g} Pa; "

@@ -247,7 +247,7 @@ def _new_stage(target):
 def _seal(stage, command):
     """Write the marker listing every path the run wrote; drop the staging marker."""
     (stage / STAGING).unlink()
-    from . import __version__
+    from .. import __version__
 
     meta = {"schema": SCHEMA, "command": command, "version": __version__, "files": _walk(stage)}
     tmp = stage / (MARKER + ".part")

@@ -1,10 +1,15 @@
-"""PNG figures of an installation run (the paper's Figs. 16-28 in kind)."""
+"""Every PNG figure insitu draws, with one matplotlib set-up.
+
+The installation's figures (the paper's Figs. 9, 12, 16-28 in kind), the
+packing's histograms, the speed-accuracy and stability charts.
+"""
 import numpy as np
 
-COMPONENTS = ("sxx", "syy", "sxy")
+from dem.stress import COMPONENTS
 
 
 def _plt():
+    """matplotlib's pyplot on the file-only Agg backend (no display needed)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -51,22 +56,22 @@ def stress_history(path, time, tracked, loading_time, particle, target):
     plt.close(fig)
 
 
-def calibration(path, iterations, target):
-    """Averaged means and parameters per calibration iteration."""
+def calibration(path, steps, target):
+    """Averaged means and parameters per calibration step (:class:`coupling.physics.calibration.CalibrationStep`)."""
     plt = _plt()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 4))
-    k = np.arange(1, len(iterations) + 1)
+    k = np.arange(1, len(steps) + 1)
     for j, c in ((0, "tab:blue"), (1, "tab:red"), (2, "tab:green")):
-        a1.plot(k, [it[COMPONENTS[j]] / 1e6 for it in iterations], "o-", color=c, label=f"averaged {COMPONENTS[j]}")
+        a1.plot(k, [st.averaged[j] / 1e6 for st in steps], "o-", color=c, label=f"averaged {COMPONENTS[j]}")
         a1.axhline(target[j] / 1e6, color=c, ls=":", lw=1)
     a1.set_xlabel("iteration")
     a1.set_ylabel("mean averaged stress [MPa]")
     a1.legend(fontsize=8)
-    a2.plot(k, [it["kn"] / 1e9 for it in iterations], "s-", color="k", label="kn [GPa]")
+    a2.plot(k, [st.kn / 1e9 for st in steps], "s-", color="k", label="kn [GPa]")
     a2.set_xlabel("iteration")
     a2.set_ylabel("kn [GPa]")
     b = a2.twinx()
-    b.plot(k, [it["kt_kn"] for it in iterations], "^-", color="tab:purple", label="kt/kn")
+    b.plot(k, [st.kt_kn for st in steps], "^-", color="tab:purple", label="kt/kn")
     b.set_ylabel("kt/kn")
     a2.set_xticks(k)
     a1.set_xticks(k)
@@ -91,4 +96,152 @@ def rve_study(path, factors, values, target):
     fig.suptitle("RVE size study: a cluster of neighbouring particles")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def radius_histogram(path, r, title="Particle radii"):
+    """PNG histogram of radii in mm (the paper's Figs. 12a and 30a)."""
+    plt = _plt()
+
+    fig, ax = plt.subplots(figsize=(5, 3.5), dpi=120)
+    ax.hist(np.asarray(r) * 1e3, bins=40, color="0.4", edgecolor="white")
+    ax.set_xlabel("radius [mm]")
+    ax.set_ylabel("particles")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def contact_directions(path, x, pi, pj, bins=36, title="Contact directions"):
+    """PNG polar histogram of contact-normal directions over [0, 2 pi) (Figs. 12b, 30b)."""
+    plt = _plt()
+
+    d = x[pj] - x[pi]
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    ang = np.concatenate([ang, ang + np.pi]) % (2 * np.pi)
+    counts, edges = np.histogram(ang, bins=bins, range=(0, 2 * np.pi))
+    fig = plt.figure(figsize=(4, 4), dpi=120)
+    ax = fig.add_subplot(projection="polar")
+    ax.bar(edges[:-1], counts, width=edges[1] - edges[0], align="edge", color="0.4", edgecolor="white")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def pareto(rows, x="seconds", y="method_field_error"):
+    """Indices of the rows no other row beats in both ``x`` and ``y`` (smaller is better), by ``x``."""
+    order = sorted(range(len(rows)), key=lambda i: (rows[i][x], rows[i][y]))
+    front, best = [], np.inf
+    for i in order:
+        if rows[i][y] < best:
+            front.append(i)
+            best = rows[i][y]
+    return front
+
+
+def tradeoff(path, rows, y="method_field_error", floor=1e-5):
+    """Wall time (log x) against error (log y), a marker per method, the Pareto front drawn and labelled."""
+    plt = _plt()
+
+    fig, ax = plt.subplots(figsize=(9, 6))
+    markers = {"static": "s", "A": "o", "B": "^"}
+    for scene in sorted({r["scene"] + f" ({r['particles']} discs)" for r in rows}):
+        sub = [r for r in rows if r["scene"] + f" ({r['particles']} discs)" == scene]
+        for m in markers:
+            pts = [r for r in sub if r["method"] == m]
+            if pts:
+                ax.scatter([p["seconds"] for p in pts], [max(p[y], floor) for p in pts], marker=markers[m],
+                           label=f"{m}, {scene}", alpha=0.8)
+        explicit = [r for r in sub if r["method"] != "static"]
+        for group, style in ((sub, "k--"), (explicit, "k:")):       # the front, and that of the explicit runs
+            front = [group[i] for i in pareto(group, y=y)] if group else []
+            ax.plot([p["seconds"] for p in front], [max(p[y], floor) for p in front], style, lw=0.8)
+            for p in front:
+                ax.annotate(f"{p['method']}: {p['variant']}", (p["seconds"], max(p[y], floor)), fontsize=7,
+                            xytext=(4, 4), textcoords="offset points")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time of the installation [s] (packing excluded)")
+    ax.set_ylabel("rms deviation of the averaged stress from the static equilibrium / ||target||")
+    ax.set_title(f"Speed against accuracy (static is the reference, drawn at {floor:g}; the explicit runs' "
+                 "floor ~4e-4 is their geometric non-linearity)", fontsize=9)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+
+
+def stability(path, rows):
+    """Time-step factor against damping: the error where stable, a cross where the run blew up."""
+    from matplotlib.colors import LogNorm
+
+    plt = _plt()
+
+    cases = list(dict.fromkeys((r["alpha"], r["xi"]) for r in rows))
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    ok = [r for r in rows if r["stable"] and r["method_field_error"] is not None]
+    sc = ax.scatter([r["dt_safety"] for r in ok], [cases.index((r["alpha"], r["xi"])) for r in ok],
+                    c=[max(r["method_field_error"], 1e-6) for r in ok], norm=LogNorm(), s=160, cmap="viridis",
+                    edgecolors=["k" if r["quasi_static"] else "r" for r in ok])
+    bad = [r for r in rows if not r["stable"]]
+    ax.scatter([r["dt_safety"] for r in bad], [cases.index((r["alpha"], r["xi"])) for r in bad], marker="x",
+               s=120, c="r", label="instability detected (exit 4)")
+    ax.axvline(1.0, color="k", lw=0.8, ls="--")
+    ax.set_yticks(range(len(cases)), [f"alpha {a:g}, xi {x:g}" for a, x in cases])
+    ax.set_xscale("log")
+    ax.set_xticks([0.5, 0.8, 1.0, 1.5, 2.0], ["0.5", "0.8", "1", "1.5", "2"])
+    ax.set_xticks([], minor=True)
+    ax.set_ylim(-0.5, len(cases) - 0.5)
+    ax.set_xlabel("time step / stable limit of that damping (dt_safety)")
+    fig.colorbar(sc, ax=ax, label="rms deviation from the static equilibrium / ||target||")
+    ax.set_title("Where the explicit method fails (red edge: no quasi-static state in the time allowed)", fontsize=9)
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def relations(table, path, reference=True):
+    """E/kn and nu against kt/kn with error bars over seeds (the paper's Fig. 9).
+
+    Parameters
+    ----------
+    table : dict
+        :func:`dem.calibrate.relations` or :func:`dem.calibrate.load_table`.
+    path : path
+        PNG file to write.
+    reference : bool
+        Also draw the hexagonal lattice's closed form and the paper's quoted
+        point (kt/kn = 0.2: E/kn = 1.03, nu = 0.19).
+    """
+    from dem.calibrate import lattice_moduli, table_arrays
+
+    plt = _plt()
+    t = table_arrays(table)
+    kt = t["kt_kn"]
+    fig = plt.figure(figsize=(9.0, 3.8), dpi=120)
+    fine = np.linspace(kt.min(), kt.max(), 200)
+    lattice = lattice_moduli(fine)
+    for k, (key, label) in enumerate((("E_over_kn", "E / k_n"), ("nu", "ν (plane strain)"))):
+        ax = fig.add_subplot(1, 2, k + 1)
+        ax.errorbar(kt, t[key]["mean"], yerr=t[key]["std"], fmt="o-", ms=3, capsize=2,
+                    label=f"packings ({len(t[key]['per_seed'])} seeds)")
+        if reference:
+            ax.plot(fine, lattice[key], "--", color="0.5", label="hexagonal lattice")
+            ax.plot([0.2], [1.03 if key == "E_over_kn" else 0.19], "s", color="C3",
+                    label="Rojek et al. 2013, Fig. 9")
+        ax.set_xlabel("k_t / k_n")
+        ax.set_ylabel(label)
+        ax.set_title(("(a) Young's modulus", "(b) Poisson's ratio")[k])
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
     plt.close(fig)

@@ -1,4 +1,4 @@
-"""VTK files for ParaView: the particle time series, the bonds, the interface.
+"""VTK files for ParaView: the particle time series, a packing, the bonds, the interface.
 
 Conventions (README, "Opening the results in ParaView"): points in the plane
 z = 0; tensors as 9 components (3x3, row-major) named ``XX`` ... ``ZZ``;
@@ -44,26 +44,37 @@ def particles(path, x, r, *, velocity=None, micro=None, averaged=None, boundary=
     return _save(poly, path, arrays)
 
 
-def particle_series(folder, states, name="particles", nu=None):
-    """``name.pvd`` and one ``name_NNN.vtp`` per state (dicts of :func:`particles`' arguments).
+def particle_series(folder, snapshots, r, boundary, name="particles", nu=None):
+    """``name.pvd`` and one ``name_NNN.vtp`` per snapshot (:class:`coupling.physics.installation.Snapshot`).
 
-    The timestep is the state's index; its ``stage`` (e.g. ``run 2 relaxed``)
+    The timestep is the snapshot's index; its ``stage`` (e.g. ``run 2 relaxed``)
     is in each file's field data and in the ``.pvd`` as the dataset's ``name``.
-    The last state is the final one.
+    The last snapshot is the final state. ``r`` and ``boundary`` are the
+    particles' radii and held flags, the same in every snapshot.
     """
     folder = Path(folder)
     root = ET.Element("VTKFile", type="Collection", version="0.1")
     coll = ET.SubElement(root, "Collection")
-    for k, st in enumerate(states):
+    for k, snap in enumerate(snapshots):
         fname = f"{name}_{k:03d}.vtp"
-        particles(folder / fname, nu=nu, **st)
-        ET.SubElement(coll, "DataSet", timestep=str(k), group="", part="0", file=fname,
-                      name=st.get("stage", ""))
+        particles(folder / fname, snap.x, r, velocity=snap.velocity, micro=snap.micro, averaged=snap.averaged,
+                  boundary=boundary, stage=snap.stage, nu=nu)
+        ET.SubElement(coll, "DataSet", timestep=str(k), group="", part="0", file=fname, name=snap.stage)
     path = folder / f"{name}.pvd"
     tmp = folder / f"{name}.pvd.part"
     ET.ElementTree(root).write(tmp, xml_declaration=True, encoding="utf-8")
     os.replace(tmp, path)
     return path
+
+
+def packing(path, x, r):
+    """A packing as ``.vtp``: points with ``id`` and ``radius`` [m] (glyph by radius in ParaView)."""
+    import pyvista as pv
+
+    arrays = {"id": (np.arange(len(r), dtype=np.int64), "-"), "radius": (np.asarray(r, float), "m")}
+    poly = pv.PolyData(vector3(x))
+    _attach(poly.point_data, arrays)
+    return _save(poly, path, arrays)
 
 
 def bonds(path, x, pi, pj, force, state):

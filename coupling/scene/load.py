@@ -1,186 +1,17 @@
-"""The scene file (TOML): validation, units and defaults.
+"""Reading a scene file (TOML): validation against the schema, defaults, and the keys' consistency.
 
 A scene is read into a plain nested dict with every key present (defaults
 filled in). Anything wrong -- an unknown key, a wrong type, a value out of
-range, an unreadable file -- raises :class:`SceneError` naming the key (or
-file) and what was expected, before any work starts. SI units throughout.
+range, a key the scene's way of giving the stress would not use, an
+unreadable file -- raises :class:`SceneError` naming the key (or file) and
+what was expected, before any work starts. SI units throughout.
 """
 import difflib
 import math
 import tomllib
 from pathlib import Path
 
-import numpy as np
-
-
-class SceneError(ValueError):
-    """Bad scene input; the message names the key or file and what was expected."""
-
-
-REQUIRED = object()   # marker: no default
-OPTIONAL = None       # marker: may be absent (stays None)
-
-
-def _number(lo=-math.inf, hi=math.inf, lo_open=False, hi_open=False, allow_inf=False, unit=""):
-    unit = f" {unit}" if unit else ""
-
-    def check(key, v):
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise SceneError(f"{key}: expected a number, got {_show(v)}")
-        v = float(v)
-        if not math.isfinite(v) and not (allow_inf and v == math.inf):
-            raise SceneError(f"{key}: expected a finite number, got {v}")
-        if v < lo or (lo_open and v == lo) or v > hi or (hi_open and v == hi):
-            raise SceneError(f"{key}: expected a value in {'(' if lo_open else '['}{lo:g}, "
-                             f"{hi:g}{')' if hi_open else ']'}{unit}, got {v:g}")
-        return v
-    return check
-
-
-#: bounds that no scene on Earth needs to pass: they catch a unit slip (mm for m, MPa for Pa
-#: read as 1e6 times too large) before it overflows a solver
-MAX_LENGTH = 1e7           # m, beyond the Earth's radius
-MAX_STRESS = 1e10          # Pa, 10 GPa: ten times the virgin stress 30 km down
-#: the smallest virgin stress that means anything [Pa] (the DEM's stresses below it are round-off)
-MIN_STRESS = 1.0
-
-
-def _coordinate(key, v):
-    return _number(-MAX_LENGTH, MAX_LENGTH, unit="m")(key, v)
-
-
-def _stress(key, v):
-    return _number(-MAX_STRESS, MAX_STRESS, unit="Pa")(key, v)
-
-
-def _integer(lo=0):
-    def check(key, v):
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise SceneError(f"{key}: expected a whole number, got {_show(v)}")
-        if v < lo:
-            raise SceneError(f"{key}: expected a whole number >= {lo}, got {v}")
-        return v
-    return check
-
-
-def _boolean(key, v):
-    if not isinstance(v, bool):
-        raise SceneError(f"{key}: expected true or false, got {_show(v)}")
-    return v
-
-
-def _choice(*options):
-    def check(key, v):
-        if v not in options:
-            raise SceneError(f"{key}: expected one of {', '.join(map(repr, options))}, got {_show(v)}")
-        return v
-    return check
-
-
-def _string(key, v):
-    if not isinstance(v, str) or not v.strip():
-        raise SceneError(f"{key}: expected a non-empty string, got {_show(v)}")
-    return v
-
-
-def _point(key, v):
-    if isinstance(v, np.ndarray):             # a scene validated before
-        v = v.tolist()
-    if not isinstance(v, list) or len(v) != 2:
-        raise SceneError(f"{key}: expected a point [x, y] in metres, got {_show(v)}")
-    return [_coordinate(f"{key}[{i}]", c) for i, c in enumerate(v)]
-
-
-def _polygon(key, v):
-    if isinstance(v, np.ndarray):
-        v = v.tolist()
-    if not isinstance(v, list) or len(v) < 3:
-        raise SceneError(f"{key}: expected a list of at least 3 points [[x, y], ...] in metres, "
-                         f"got {_show(v)}")
-    return np.array([_point(f"{key}[{i}]", p) for i, p in enumerate(v)])
-
-
-def _polygons(key, v):
-    if not isinstance(v, list):
-        raise SceneError(f"{key}: expected a list of polygons [[[x, y], ...], ...], got {_show(v)}")
-    return [_polygon(f"{key}[{i}]", p) for i, p in enumerate(v)]
-
-
-def _weight(key, v):
-    if v == "auto" or isinstance(v, bool):
-        return v
-    raise SceneError(f"{key}: expected \"auto\", true or false, got {_show(v)}")
-
-
-def _show(v):
-    text = repr(v)
-    return text if len(text) < 60 else text[:57] + "..."
-
-
-#: section -> key -> (check, default)
-SCHEMA = {
-    "material": {
-        "E": (_number(1e3, 1e13, unit="Pa"), REQUIRED),
-        "nu": (_number(-1.0, 0.5, lo_open=True, hi_open=True), REQUIRED),
-        "density": (_number(1.0, 1e5, unit="kg/m3"), REQUIRED),
-    },
-    "virgin_stress": {
-        "kind": (_choice("uniform", "geostatic", "farfield"), REQUIRED),
-        "sxx": (_stress, 0.0),
-        "syy": (_stress, 0.0),
-        "sxy": (_stress, 0.0),
-        "surface_y": (_coordinate, 0.0),
-        "K0": (_number(0.0, 100.0), 0.5),
-        "sxx_tectonic": (_stress, 0.0),
-    },
-    "domain": {
-        "polygon": (_polygon, OPTIONAL),
-        "holes": (_polygons, []),
-        "fixed_point": (_point, [0.0, 0.0]),
-    },
-    "farfield": {
-        "mesh": (_string, OPTIONAL),
-        "tunnel": (None, OPTIONAL),           # sub-table, validated by fem
-        "dem_group": (_string, "dem"),
-        "load": (_choice("gravity", "geostatic", "uniform"), "gravity"),
-        "points": (_string, OPTIONAL),
-        "weight": (_weight, "auto"),
-    },
-    "particles": {
-        "mean_radius": (_number(1e-6, 1e3, unit="m"), REQUIRED),
-        "cv": (_number(0.0, 0.6), 0.25),
-        "seed": (_integer(0), 1),
-    },
-    "contact": {
-        "kn": (_number(0.0, 1e16, lo_open=True, unit="Pa"), OPTIONAL),
-        "kt_kn": (_number(0.0, 10.0), OPTIONAL),
-        "tolerance": (_number(0.0, 1.0), 0.2),
-        "tensile_strength": (_number(0.0, allow_inf=True), math.inf),
-        "shear_strength": (_number(0.0, allow_inf=True), math.inf),
-        "friction": (_number(0.0, 10.0), 0.5),
-    },
-    "damping": {
-        "alpha": (_number(0.0, 1.0, hi_open=True), 0.4),
-        "xi": (_number(0.0, 10.0), 0.8),
-    },
-    "install": {
-        "strategy": (_choice("A", "B", "static", "auto"), "A"),
-        "loading_time": (_number(0.0, 1e3, lo_open=True, unit="s"), 1e-3),
-        "relax_time": (_number(0.0, 1e3, unit="s"), 9e-3),
-        "rve_factor": (_number(0.5, 50.0), 4.0),
-        "accuracy": (_number(0.0, 1.0, lo_open=True), 0.005),
-        "calibrate": (_boolean, True),
-        "dt_safety": (_number(0.0, 100.0, lo_open=True), 0.5),
-        "allow_unstable": (_boolean, False),
-    },
-    "output": {
-        "vtk": (_boolean, True),
-        "lammps": (_boolean, False),
-    },
-}
-
-REQUIRED_SECTIONS = ("material", "virgin_stress", "particles")
-
+from .schema import MIN_STRESS, REQUIRED, REQUIRED_SECTIONS, SCHEMA, SceneError, show, string
 
 def load_scene(source):
     """Read and validate a scene.
@@ -277,7 +108,7 @@ def _validate(raw, path, given=None):
         raise SceneError(f"{shown(bad)}: unknown section or key{closest(bad, ['name', *SCHEMA])} (known: name, "
                          f"{', '.join(SCHEMA)})")
     name = raw.get("name", path.stem if path else "scene")
-    scene["name"] = _string("name", name)
+    scene["name"] = string("name", name)
     if (any(c in scene["name"] for c in "/\\") or scene["name"] in (".", "..")
             or not scene["name"].isprintable()):
         raise SceneError(f"name: expected a plain name (it names the output folder), got {name!r}")
@@ -286,19 +117,19 @@ def _validate(raw, path, given=None):
         if section not in raw and section in REQUIRED_SECTIONS:
             raise SceneError(f"[{section}]: required section is missing")
         if not isinstance(table, dict):
-            raise SceneError(f"{section}: expected a table [{section}], got {_show(table)}")
+            raise SceneError(f"{section}: expected a table [{section}], got {show(table)}")
         extra = set(table) - set(keys)
         if extra:
             bad = sorted(extra)[0]
             raise SceneError(f"{section}.{shown(bad)}: unknown key{closest(bad, keys)} (known: {', '.join(keys)})")
         out = {}
-        for key, (check, default) in keys.items():
+        for key, (check, default, _, _) in keys.items():
             full = f"{section}.{key}"
             if key in table and table[key] is not None:     # None: not given (a dict from Python)
                 value = table[key]
                 if check is None:
                     if not isinstance(value, dict):
-                        raise SceneError(f"{full}: expected a table, got {_show(value)}")
+                        raise SceneError(f"{full}: expected a table, got {show(value)}")
                     out[key] = value
                 else:
                     out[key] = check(full, value)
@@ -414,7 +245,7 @@ def _domain_polygons(polygon, holes):
     """
     import re
 
-    from dem.packing import prepare_loops
+    from geometry import prepare_loops
 
     names = ["domain.polygon"] + [f"domain.holes[{k}]" for k in range(len(holes))]
     try:
@@ -436,3 +267,13 @@ def input_files(scene):
     """The files a run of the scene reads (the scene, its mesh or stress points): an output folder may not hold them."""
     ff = scene["farfield"]
     return [p for p in (scene["path"], ff["mesh"], ff["points"]) if p is not None]
+
+
+def scene_names(message):
+    """Name the scene's keys in a message of dem or fem (loops[k], mean_radius, cv)."""
+    import re
+
+    message = re.sub(r"loops\[(\d+)\]", lambda m: "domain.polygon" if m.group(1) == "0"
+                     else f"domain.holes[{int(m.group(1)) - 1}]", message)
+    message = re.sub(r"^mean_radius", "particles.mean_radius", message)
+    return re.sub(r"^cv:", "particles.cv:", message)

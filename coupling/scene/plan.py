@@ -13,15 +13,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-import dem
-from dem.geometry import domain_area
-from dem.packing import BYTES_PER_DISC, check_parameters, estimate_count, prepare_loops
-from dem.resources import available_memory
+from dem.packing import BYTES_PER_DISC, check_parameters, estimate_count
+from dem.resources import available_memory, size_text
 from fem.elasticity import strain_from_stress
+from geometry import domain_area, prepare_loops
 
-from .inverse import displacement_map, free_loops
-from .scene import SceneError, load_scene
-from .target import build_target
+from ..physics import strategies
+from ..physics.dem_setup import contact_law
+from ..physics.inverse import displacement_map, free_loops
+from ..physics.target import build_target
+from .load import load_scene, scene_names
+from .schema import SceneError
 
 #: largest strain of the virgin stress [-]: the inverse displacement is a small-strain method
 MAX_STRAIN = 0.01
@@ -93,8 +95,8 @@ def plan_scene(source, available=None, strategy=None):
     scene = load_scene(source)
     if strategy is not None:
         scene = {**scene, "install": dict(scene["install"], strategy=strategy)}
-    chosen, why = choose_strategy(scene)
-    scene = {**scene, "install": dict(scene["install"], strategy=chosen)}
+    chosen, why = strategies.choose(scene)
+    scene = {**scene, "install": dict(scene["install"], strategy=chosen.name)}
     target = build_target(scene)
     have = available_memory() if available is None else available
     n, need = memory_needed(scene, target.loops, have)
@@ -112,7 +114,7 @@ def plan_scene(source, available=None, strategy=None):
     except ValueError as e:
         raise SceneError(scene_names(str(e))) from None
     given = scene["contact"]["kn"] is not None and scene["contact"]["kt_kn"] is not None
-    return Plan(scene, chosen, why, target, dmap, free, n, need, have, kn, kt_kn,
+    return Plan(scene, chosen.name, why, target, dmap, free, n, need, have, kn, kt_kn,
                 "scene" if given else "relations (first guess)")
 
 
@@ -120,44 +122,6 @@ def integration_size(loops, r0):
     """Edge length of the strain-integration mesh: ~40 elements across the zone, not below 5 r0 [m]."""
     span = np.ptp(np.vstack(loops), axis=0).max()
     return max(span / 40.0, 5.0 * r0)
-
-
-def scene_names(message):
-    """Name the scene's keys in a message of dem or fem (loops[k], mean_radius, cv)."""
-    import re
-
-    message = re.sub(r"loops\[(\d+)\]", lambda m: "domain.polygon" if m.group(1) == "0"
-                     else f"domain.holes[{int(m.group(1)) - 1}]", message)
-    message = re.sub(r"^mean_radius", "particles.mean_radius", message)
-    return re.sub(r"^cv:", "particles.cv:", message)
-
-
-def choose_strategy(scene):
-    """The installation strategy to run and why: the scene's, or for ``auto`` the cheapest that is exact.
-
-    ``auto``: with unbreakable bonds (the default) the relaxed state is the
-    linear equilibrium of the bonds, so ``static`` gives it in one solve
-    (16x faster than A on the paper's square, the same means to 1e-5);
-    with finite bond strengths bonds may break during loading, which only
-    the explicit strategy A follows.
-    """
-    s = scene["install"]["strategy"]
-    if s != "auto":
-        return s, "as the scene asks"
-    c = scene["contact"]
-    if math.isinf(c["tensile_strength"]) and math.isinf(c["shear_strength"]):
-        return "static", "auto: bonds unbreakable, the relaxed state is the linear equilibrium (one solve)"
-    return "A", "auto: finite bond strengths, bonds may break during loading (explicit strategy A)"
-
-
-def relations():
-    """The shipped micro-parameter relations (dem/data/micro_relations.json)."""
-    from dem.calibrate import load_table
-
-    from .calibration import Relations
-
-    t = load_table()
-    return Relations(t["kt_kn"], t["E_over_kn"]["mean"], t["nu"]["mean"])
 
 
 def first_parameters(scene):
@@ -176,12 +140,10 @@ def first_parameters(scene):
 
 def _check_law(scene, kn, kt_kn):
     """The contact law the run will build, refused here naming the scene's keys."""
-    c = scene["contact"]
     names = {"kn": "contact.kn", "kt": "contact.kt_kn", "friction": "contact.friction",
              "tensile_strength": "contact.tensile_strength", "shear_strength": "contact.shear_strength"}
     try:
-        dem.ContactLaw(kn, kt_kn * kn, friction=c["friction"], tensile_strength=c["tensile_strength"],
-                       shear_strength=c["shear_strength"])
+        contact_law(scene, kn, kt_kn)
     except ValueError as e:
         key, _, rest = str(e).partition(":")
         raise SceneError(f"{names.get(key, key)}:{rest} (kn = {kn:g} Pa, kt/kn = {kt_kn:g})") from None
@@ -228,8 +190,3 @@ def memory_needed(scene, loops, available):
                          f"mean radius of at least {fit:.3g} m (or a smaller zone, or a larger machine: README "
                          "'Larger models')")
     return n, need
-
-
-def size_text(b):
-    """Bytes as ``"1.5 GB"`` or ``"320 MB"``."""
-    return f"{b / 2**30:.3g} GB" if b >= 2**30 else f"{b / 2**20:.3g} MB"
