@@ -1,7 +1,7 @@
 """Micro-parameter relations of the project's packings: (kn, kt/kn) from (E, nu).
 
 The effective plane-strain constants of a bonded assembly come from its
-averaged stress under imposed homogeneous strains (DESIGN.md): with the 2D
+averaged stress under imposed homogeneous strains: with the 2D
 bulk modulus K2 = lambda + mu and the shear modulus mu,
 
     nu = (K2 - mu) / (2 K2),      E = 2 mu (1 + nu),
@@ -478,7 +478,7 @@ def first_guess(E, nu, table=None):
 
     ``kt/kn`` solves ``nu(kt/kn) = nu`` on the monotone (PCHIP) interpolant
     of the table; then ``kn = E / (E/kn)(kt/kn)``. It is a first guess: the
-    installation tunes it on the real packing (DESIGN.md).
+    installation tunes it on the real packing (coupling.physics.calibration).
 
     Parameters
     ----------

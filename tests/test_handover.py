@@ -43,7 +43,7 @@ def test_force_balance_and_round_trip_within_the_bounds(tunnel_run):
     assert ho["force_balance_error"]["nodal_rms"] <= FORCE_BALANCE_BOUNDS["nodal_rms"]
     assert ho["round_trip"]["max"] <= 0.01
     h = handover.load(out)
-    # the figures follow from the files, by CONTRACT.md's definitions
+    # the figures follow from the files, by the definitions of docs/formats.md
     d = h.node_force_dem - h.node_force_fe
     size = np.linalg.norm(h.node_force_fe, axis=1)
     assert ho["force_balance_error"]["resultant"] == pytest.approx(np.linalg.norm(d.sum(0)) / size.sum())

@@ -53,20 +53,25 @@ def _finite(path, data):
     return data
 
 
-def read_dump(path):
-    """The last snapshot of a LAMMPS ``dump custom`` text file, as ``{column: array}``, sorted by id."""
-    path = Path(path)
+def _last_snapshot(path, kind):
+    """(first line index, lines) of the last ``ITEM: TIMESTEP`` block of a LAMMPS dump file."""
     lines = _lines(path)
     starts = [k for k, ln in enumerate(lines) if ln.startswith("ITEM: TIMESTEP")]
     if not starts:
-        raise ResultsError(f"{path}: not a LAMMPS dump (no 'ITEM: TIMESTEP' line)")
-    block = lines[starts[-1]:]
+        raise ResultsError(f"{path}: not a LAMMPS {kind} (no 'ITEM: TIMESTEP' line)")
+    return starts[-1], lines[starts[-1]:]
+
+
+def read_dump(path):
+    """The last snapshot of a LAMMPS ``dump custom`` text file, as ``{column: array}``, sorted by id."""
+    path = Path(path)
+    start, block = _last_snapshot(path, "dump")
     try:
         step = int(block[1])
         n = int(block[3])
         head = next(k for k, ln in enumerate(block) if ln.startswith("ITEM: ATOMS"))
     except (IndexError, ValueError, StopIteration):
-        raise ResultsError(f"{path}: truncated or malformed header after line {starts[-1] + 1}") from None
+        raise ResultsError(f"{path}: truncated or malformed header after line {start + 1}") from None
     names = block[head].split()[2:]
     rows = block[head + 1:head + 1 + n]
     if len(rows) != n:
@@ -90,17 +95,13 @@ def read_dump(path):
 def read_bonds(path, n):
     """Bonds (0-based i, j) and the force on i [N/m] from the ``bonds.dump`` local dump."""
     path = Path(path)
-    lines = _lines(path)
-    starts = [k for k, ln in enumerate(lines) if ln.startswith("ITEM: TIMESTEP")]
-    if not starts:
-        raise ResultsError(f"{path}: not a LAMMPS local dump (no 'ITEM: TIMESTEP' line)")
-    block = lines[starts[-1]:]
+    start, block = _last_snapshot(path, "local dump")
     try:
         m = int(block[3])
         head = next(k for k, ln in enumerate(block) if ln.startswith("ITEM: ENTRIES"))
         data = np.array([row.split() for row in block[head + 1:head + 1 + m]], dtype=float).reshape(-1, 4)
     except (IndexError, ValueError, StopIteration):
-        raise ResultsError(f"{path}: truncated or malformed after line {starts[-1] + 1}") from None
+        raise ResultsError(f"{path}: truncated or malformed after line {start + 1}") from None
     if len(data) != m:
         raise ResultsError(f"{path}: {m} bonds announced, {len(data)} rows found (truncated?)")
     _finite(path, data)

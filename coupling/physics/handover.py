@@ -15,7 +15,7 @@ coupling replaces that support by the FE model; what it needs is fixed here:
   (:meth:`Handover.to_particles`);
 * the check: the reactions mapped to the nodes against the consistent nodal
   forces of the virgin stress ``f_FE = ∫ N^T sigma n ds``
-  (:func:`force_balance`, CONTRACT.md's definitions).
+  (:func:`force_balance`, docs/formats.md's definitions).
 
 Both the particle reactions and ``f_FE`` are the force the surrounding
 material exerts on the zone [N per metre of thickness].
@@ -110,7 +110,7 @@ class Handover:
 
 
 def force_balance(f_dem, f_fe):
-    """CONTRACT.md's force-balance errors of nodal forces.
+    """The force-balance errors of nodal forces (report.json's ``handover.force_balance_error``).
 
     ``resultant = |sum_n (f_DEM,n - f_FE,n)| / sum_n |f_FE,n|`` and
     ``nodal_rms = rms_n |f_DEM,n - f_FE,n| / mean_n |f_FE,n|``.

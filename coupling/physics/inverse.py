@@ -1,6 +1,6 @@
 """Inverse displacement: from the virgin stress to the stress-free shape of the DEM zone.
 
-Plane strain, tension positive (DESIGN.md, the paper's Eqs. 35-45): the strain
+Plane strain, tension positive (the reference paper's Eqs. 35-45): the strain
 of the target stress, ``eps = D^-1 sigma``; its displacement ``u`` with
 ``u(x0) = 0`` and no rotation; the stress-free configuration ``x' = x - u(x)``.
 

@@ -187,17 +187,6 @@ def overloaded(x, pi, pj, force, law):
     return int(np.count_nonzero((fn > law.tensile_strength) | (np.abs(ft) > law.shear_strength)))
 
 
-def overloaded(x, pi, pj, force, law):
-    """Number of bonds whose force exceeds the law's strengths (normal tension or shear magnitude)."""
-    if math.isinf(law.tensile_strength) and math.isinf(law.shear_strength):
-        return 0
-    d = x[pj] - x[pi]
-    n = d / np.linalg.norm(d, axis=1)[:, None]
-    fn = np.einsum("ij,ij->i", force, n)                  # on i from j along i -> j: tension positive
-    ft = force[:, 1] * n[:, 0] - force[:, 0] * n[:, 1]
-    return int(np.count_nonzero((fn > law.tensile_strength) | (np.abs(ft) > law.shear_strength)))
-
-
 #: the strategies by name (``[install] strategy``; ``auto`` is :func:`choose`'s)
 STRATEGIES = {
     "A": Strategy("A", install_explicit, explicit=True, breakable=True, loaded_state=True, moving="all"),

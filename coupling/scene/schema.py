@@ -157,8 +157,8 @@ SCHEMA = {
         "mesh": (string, OPTIONAL,
             'file', 'a gmsh `.msh` (2D, named physical groups); relative to the scene file'),
         "tunnel": (None, OPTIONAL,                # a sub-table, validated by fem.tunnel_mesh
-            'table', "the built-in tunnel model instead of `mesh` (`[farfield.tunnel]`, keys in README 'The "
-             "far field')"),
+            'table', "the built-in tunnel model instead of `mesh`: the table `[farfield.tunnel]` of the keys "
+             "below"),
         "dem_group": (string, "dem",
             '-', "the mesh's physical surface that is the DEM zone"),
         "load": (_choice("gravity", "geostatic", "uniform"), "gravity",
@@ -252,7 +252,8 @@ def _default(v):
 def reference():
     """The scene-key reference (Markdown) of :data:`SCHEMA`."""
     lines = ["# Scene keys", "",
-             "Generated from the schema (`python -m coupling.scene.schema > docs/scene.md`); a test keeps it so.",
+             "Generated from the schema (`coupling.scene.schema.reference()`; the tunnel's keys from",
+             "`fem.tunnel_mesh`); a test keeps this page equal to it.",
              "A scene is a TOML file; unknown keys, wrong types and out-of-range values are refused before any",
              "work (exit 2, the key named). Required sections: " + ", ".join(f"`[{s}]`" for s in REQUIRED_SECTIONS)
              + "; and a domain: `[domain] polygon` or a far-field mesh with a DEM group.", "",
@@ -262,9 +263,32 @@ def reference():
         for key, (_, default, unit, meaning) in keys.items():
             shown = "required" if default is REQUIRED else _default(default)
             lines.append(f"| `{section}.{key}` | {shown} | {unit} | {meaning} |")
+            if (section, key) == ("farfield", "tunnel"):
+                lines += [f"| `farfield.tunnel.{k}` | {d} | {u} | {m} |" for k, d, u, m in tunnel_keys()]
     return "\n".join(lines) + "\n"
 
 
+def tunnel_keys():
+    """(key, default, unit, meaning) of ``[farfield.tunnel]``: the parameters of :func:`fem.tunnel_mesh`."""
+    import inspect
+    import re
 
-if __name__ == "__main__":
-    print(reference(), end="")
+    from fem import tunnel_mesh
+
+    doc = inspect.getdoc(tunnel_mesh)
+    block = doc.split("Parameters\n----------\n", 1)[1].split("\n\nReturns", 1)[0]
+    meaning = {}
+    for head, body in re.findall(r"^(\w[\w, ]*) : [^\n]*\n((?:    [^\n]*\n?)*)", block, flags=re.M):
+        text = " ".join(ln.strip() for ln in body.splitlines()).replace("``", "`")
+        for name in head.split(","):
+            meaning[name.strip()] = text
+    out = []
+    for name, par in inspect.signature(tunnel_mesh).parameters.items():
+        if name == "path":
+            continue
+        text = meaning[name]
+        unit = "m" if "[m]" in text else "-"
+        out.append((name, _default(par.default), unit, text.replace(" [m]", "")))
+    return out
+
+
