@@ -17,6 +17,9 @@ torques of the assembly (``f_ext``, ``t_ext``).
 What a linear solve cannot determine is resolved, and reported in
 :class:`StaticSolution`:
 
+* **floating clusters** -- free particles with no path through the bonds to
+  a prescribed particle are held in place like rattlers (their rigid motion
+  has no stiffness);
 * **rattlers** -- free particles with fewer than two bonds (the test repeated
   on what remains) are *held* in place: zero displacement and rotation, a
   support whose reaction carries their weight; their bonds are left out
@@ -28,8 +31,9 @@ What a linear solve cannot determine is resolved, and reported in
   loose pocket). The pair forces are unique all the same when the loads do
   no work on the mechanism; the displacement returned is the one with no
   mechanism component (in the norm of the scaled stiffness). A load that
-  does work on a mechanism (a loose chain under its weight) has no
-  equilibrium: the free particles it moves are held like rattlers, and the
+  does work on a mechanism (a loose chain under its weight, a cluster hanging
+  on one bond) has no equilibrium: the free particles it moves (those far
+  above the typical displacement) are held like rattlers, and the
   solve repeated.
 """
 from dataclasses import dataclass
@@ -44,11 +48,11 @@ from .law import ContactLaw
 from .stiffness import LEVERS, assemble, pair_geometry
 
 __all__ = ["StaticSolution", "StaticSystem", "solve_static", "static_pair_forces",
-           "static_micro_stress", "rattlers"]
+           "static_micro_stress", "rattlers", "unsupported"]
 
 #: shift of the Jacobi-scaled free block (unit diagonal) that pins mechanisms
 REGULARISATION = 1e-12
-#: relative residual of the equilibrium equations accepted
+#: relative residual of the equilibrium equations accepted (2-norm, and the largest entry against the largest load)
 RESIDUAL_TOLERANCE = 1e-9
 #: rounds of holding the particles of a load-driven mechanism
 MECHANISM_ROUNDS = 4
@@ -210,6 +214,9 @@ class StaticSystem:
     def _build(self, held):
         a, law, n = self.assembly, self.law, self.assembly.n
         self.held, self.bonds = rattlers(a.pi, a.pj, a.state == BONDED, self.prescribed, held)
+        floating = unsupported(a.pi, a.pj, self.bonds, self.prescribed, self.held)
+        if floating.any():            # clusters with no bond path to a prescribed particle: rigid modes
+            self.held, self.bonds = rattlers(a.pi, a.pj, a.state == BONDED, self.prescribed, self.held | floating)
         kt_on = self.bonds if law.kt > 0 else np.zeros_like(self.bonds)
         self.stiffness = assemble(a.x, a.r, a.pi, a.pj, law.kn * self.bonds, law.kt * kt_on,
                                   self.lever)
@@ -287,25 +294,51 @@ class StaticSystem:
             f"no equilibrium: the loads drive a mechanism of the bonded network (relative "
             f"residual {residual:.2g}); prescribe more particles or bond the loose cluster")
 
+    def correct(self, residual):
+        """The linear correction ``K d = residual`` on the free DOFs (zero on the known ones), (n, 3).
+
+        A Newton step: ``residual`` (n, 3) is the out-of-balance force and
+        torque of a state near the solution (e.g. the geometrically exact
+        forces at the linear solution's positions, :func:`dem.solver.resultants`).
+        """
+        r = np.asarray(residual, float)
+        if r.shape != (self.assembly.n, 3):
+            raise ValueError(f"residual: expected ({self.assembly.n}, 3), got {r.shape}")
+        y, _ = self._solve_free(np.zeros((int(self.prescribed.sum()), 2)), r.ravel())
+        d = np.zeros(3 * self.assembly.n)
+        d[~self.known] = self._scale * y
+        return d.reshape(-1, 3)
+
     def _solve_free(self, given, f):
         u = np.zeros((self.assembly.n, 3))
         u[self.prescribed, :2] = given
         free = ~self.known
         b = self._scale * (f[free] - self._kfc @ u.ravel()[self.known])
+        # the problem's force scale: the loads and what the prescribed displacements exert, on every DOF
+        peak = max(np.abs(f).max(initial=0.0), np.abs(self.stiffness @ u.ravel()).max(initial=0.0))
         y = self._lu.solve(b)
-        norm = np.linalg.norm(b) or 1.0
-        residual = np.linalg.norm(b - self._ks @ y) / norm
+        residual = _residual(b, self._ks @ y, self._scale, peak)
         for _ in range(6):
             if residual <= 0.01 * RESIDUAL_TOLERANCE:
                 break
             y = y + self._lu.solve(b - self._ks @ y)
-            residual = np.linalg.norm(b - self._ks @ y) / norm
+            residual = _residual(b, self._ks @ y, self._scale, peak)
         return y, residual
 
     def _hold_mechanism(self, y):
-        """Hold what a load-driven mechanism moves: its components dwarf the rest."""
+        """Hold what a load-driven mechanism moves: its components dwarf the typical one.
+
+        The mechanism's amplitude is about 1/REGULARISATION times rounding, far
+        above the others: DOFs beyond 1e3 times the median magnitude (against
+        the largest, a large network would hold most of itself).
+        """
+        mag = np.abs(y)
+        typical = np.median(mag[mag > 0]) if np.any(mag > 0) else 0.0
+        hold = mag > 1e3 * typical
+        if not hold.any():                 # all of the few free DOFs move alike (a small network)
+            hold = mag > 1e-6 * mag.max(initial=0.0)
         big = np.zeros(3 * self.assembly.n, bool)
-        big[~self.known] = np.abs(y) > 1e-6 * np.abs(y).max()
+        big[~self.known] = hold
         big = big.reshape(-1, 3)
         self.rot_fixed = self.rot_fixed | (self.prescribed & big[:, 2])
         self._build(self.held | (~self.prescribed & big.any(axis=1)))
@@ -325,6 +358,31 @@ class StaticSystem:
             prescribed=self.prescribed.copy(), held=self.held.copy(),
             rot_fixed=self.rot_fixed.copy(), bonds=self.bonds.copy(), residual=float(residual),
             lever=self.lever)
+
+
+def _residual(b, kb, scale, peak):
+    """The larger of the relative 2-norm of ``b - kb`` (Jacobi-scaled) and its largest entry, unscaled, over
+    the problem's largest force ``peak``.
+
+    The largest entry catches a small cluster whose share of the 2-norm
+    vanishes in a large network (a mechanism the loads drive).
+    """
+    r = b - kb
+    norm2 = np.linalg.norm(b) or 1.0
+    largest = np.abs(r / scale).max(initial=0.0) / peak if peak > 0 else 0.0
+    return float(max(np.linalg.norm(r) / norm2, largest))
+
+
+def unsupported(pi, pj, bonds, prescribed, held):
+    """Free particles with no path through ``bonds`` to a prescribed particle (floating clusters), (n,) bool."""
+    from scipy.sparse.csgraph import connected_components
+
+    n = len(prescribed)
+    g = sp.coo_matrix((np.ones(int(bonds.sum())), (pi[bonds], pj[bonds])), shape=(n, n))
+    _, label = connected_components(g, directed=False)
+    anchored = np.zeros(label.max() + 1 if n else 0, bool)
+    anchored[label[prescribed]] = True
+    return ~anchored[label] & ~prescribed & ~held
 
 
 def _mask(m, n, name):

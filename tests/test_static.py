@@ -204,6 +204,24 @@ def test_a_floating_cluster_is_held_and_carries_its_own_weight(block):
     assert np.abs(sol.u[:-3] - alone.u).max() <= 1e-9 * np.abs(alone.u).max()
 
 
+def test_a_cluster_hanging_on_one_bond_is_held_not_spun(block):
+    """A bonded triangle on a single bond to the block rolls on it under gravity (two constraints for three
+    rigid DOFs): no equilibrium. Its share of the residual's 2-norm is small; the largest entry is not, so
+    it is held, and nothing moves by more than the block's own displacements."""
+    x, r = block
+    R = 0.02
+    top = int(np.argmax(x[:, 1]))
+    c = np.array([x[top, 0] + 0.3 * R, x[top, 1] + r[top] + R + 0.1 * R])
+    hang = np.array([c, c + [-R, np.sqrt(3) * R], c + [R, np.sqrt(3) * R]])
+    a = bonded(np.vstack([x, hang]), np.append(r, [R, R, R]), gravity=(0.0, -9.81))
+    base = a.x[:, 1] < a.r.max()
+    sol = static.solve_static(a, LAW, fixed=base, gravity=True)
+    cluster = np.arange(a.n - 3, a.n)
+    assert sol.held[cluster].all() and sol.residual <= 1e-9
+    alone = static.solve_static(bonded(x, r, gravity=(0.0, -9.81)), LAW, fixed=base[:-3], gravity=True)
+    assert np.abs(sol.u).max() <= 2.0 * np.abs(alone.u).max() and np.abs(sol.theta).max() < 1e-3
+
+
 def test_midpoint_lever_differs_from_the_contact_lever_only_in_the_rotations():
     """Springs at the bond's middle (LAMMPS's BPM bond) against insitu's at the contact point, two discs."""
     from dem.stiffness import assemble
