@@ -1,8 +1,10 @@
 """coupling: the only place where the continuum (fem) and the particles (dem) meet.
 
 ``run_scene`` (the Python API of ``insitu run``) installs the virgin stress of
-a scene; ``handover`` builds, writes and loads the interface for a later
-excavation coupling (``handover.load(folder)``).
+a scene and returns a ``RunResult`` (``.report``, ``.state``); ``load_state``
+reads an installed state back from an output folder (an ``InstalledState``:
+``.assembly``, ``.law``, ``.damping``, ``.handover``, ``.solver()``);
+``handover`` builds, writes and loads the interface to the far field.
 
 The names are imported on first use, so that ``insitu`` starts (and answers a
 Ctrl-C) before numpy, numba and scikit-fem are loaded.
@@ -11,7 +13,9 @@ import importlib
 
 __version__ = "0.2.0"
 
-_LAZY = {"run_scene": ("commands.run", "run_scene"), "handover": ("physics.handover", None)}
+_LAZY = {"run_scene": ("commands.run", "run_scene"), "RunResult": ("commands.run", "RunResult"),
+         "load_state": ("physics.state", "load"), "InstalledState": ("physics.state", "InstalledState"),
+         "handover": ("physics.handover", None)}
 
 __all__ = ["__version__", *_LAZY]
 

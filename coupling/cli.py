@@ -87,7 +87,7 @@ def _run(args):
 
     scene = _load(args.scene)
     out = Path(args.out) if args.out else Path("out") / scene["name"]
-    report = run_scene(scene, out=out, progress=True)
+    report = run_scene(scene, out=out, progress=True).report
     print_summary(report, out)
     return exit_status(report)
 

@@ -173,6 +173,53 @@ class Assembly:
         """Number of intact bonds."""
         return int(np.count_nonzero(self.state == BONDED))
 
+    # ------------------------------------------------------------ subsets
+    def copy(self):
+        """An independent copy (every array copied)."""
+        return Assembly(**{f: (getattr(self, f).copy() if isinstance(getattr(self, f), np.ndarray)
+                                else getattr(self, f)) for f in self.__dataclass_fields__})
+
+    def subset(self, keep):
+        """The assembly of the particles ``keep`` alone: a new, consistent assembly.
+
+        Particle arrays are taken in ``keep``'s order (a boolean mask keeps the
+        index order); the pairs between two kept particles stay, with their
+        stored gaps, states and shear springs, their ends renumbered and sorted
+        by (pi, pj); constraints, reactions, loads and the time come along.
+
+        Parameters
+        ----------
+        keep : (n,) bool mask or (k,) int
+            The particles to keep (indices: distinct).
+
+        Returns
+        -------
+        Assembly
+        """
+        keep = self._ids(keep, "keep")
+        if len(np.unique(keep)) != len(keep):
+            raise ValueError("keep: particle indices must be distinct")
+        new = np.full(self.n, -1, np.int64)
+        new[keep] = np.arange(len(keep))
+        both = (new[self.pi] >= 0) & (new[self.pj] >= 0)
+        pi, pj = new[self.pi[both]], new[self.pj[both]]
+        swap = pi > pj                      # keep pi < pj (a reordering may swap ends); the shear spring is
+        pi, pj = np.where(swap, pj, pi), np.where(swap, pi, pj)     # the same: n and t = rot90(n) both turn
+        ut = self.ut[both]
+        order = np.lexsort((pj, pi))
+        per_particle = {f: getattr(self, f)[keep].copy() for f in
+                        ("x", "r", "mass", "inertia", "v", "omega", "theta", "kinematic", "v_prescribed",
+                         "rot_fixed", "f_ext", "t_ext", "force", "torque", "reaction", "reaction_moment")}
+        return Assembly(**per_particle, gravity=self.gravity.copy(), pi=pi[order], pj=pj[order],
+                        g0=self.g0[both][order].copy(), ut=ut[order], state=self.state[both][order].copy(),
+                        time=self.time)
+
+    def remove(self, ids):
+        """The assembly without the particles ``ids`` (and their pairs): :meth:`subset` of the others."""
+        drop = np.zeros(self.n, bool)
+        drop[self._ids(ids, "ids")] = True
+        return self.subset(~drop)
+
     # ------------------------------------------------- boundary conditions
     def fix(self, ids, rotation=False):
         """Hold particles in place (prescribed zero velocity).

@@ -77,10 +77,15 @@ class ExplicitSolver:
     skin : float, optional
         Verlet skin of the frictional-contact candidate list [m]
         (default: half the smallest radius).
+    moved : bool
+        The state is the result of a step (positions reached with the
+        velocities ``v``, an earlier run's end): the first step adds the
+        tangential increment of that move to the shear springs. False (a
+        given state, at rest): it adds none.
     """
 
     def __init__(self, assembly, law, damping=None, dt=None, dt_safety=0.5,
-                 allow_unstable=False, skin=None):
+                 allow_unstable=False, skin=None, moved=False):
         if not isinstance(law, ContactLaw):
             raise ValueError("law: expected a dem.ContactLaw")
         damping = Damping() if damping is None else damping
@@ -96,6 +101,7 @@ class ExplicitSolver:
         self.cfn, self.cft = damping_factors(law, damping)
         self.rebuilds = 0
         self.steps = 0
+        self.moved = bool(moved)
         self.history = History()
         self._rebuild()
         self.dt_stable = stable_time_step(assembly, law, damping)
@@ -207,10 +213,11 @@ class ExplicitSolver:
                 law.tensile_strength, law.shear_strength, self.dt, self.fpair, self.ptr,
                 self.ent, a.f_ext, a.t_ext, gx, gy, a.kinematic, a.v_prescribed, a.rot_fixed,
                 self.damping.alpha_t, self.damping.alpha_r, a.force, a.torque, a.reaction,
-                a.reaction_moment, self.x_ref, half_skin2, self.steps > 0,
+                a.reaction_moment, self.x_ref, half_skin2, self.moved,
                 bool(np.any(a.f_ext) or np.any(a.t_ext)))
             done += n_done
             self.steps += n_done
+            self.moved = self.moved or n_done > 0
             next_monitor -= n_done
             a.time += n_done * self.dt
             rebuild = n_done < chunk
@@ -365,21 +372,9 @@ class ExplicitSolver:
         force : (p, 2) float
             Force on pi from pj [N/m], elastic plus contact damping.
         """
-        a = self.a
-        law = self.law
-        sel = np.arange(a.n_pairs) if pairs is None else np.arange(a.n_pairs)[pairs]
-        f = np.zeros((len(sel), 4))
-        kernels.pair_forces(a.x, a.v, a.omega, a.r, a.pi[sel], a.pj[sel], a.g0[sel], a.ut[sel],
-                            a.state[sel], self.sm[sel], self.cfn, self.cft, law.kn, law.kt, law.friction,
-                            law.tensile_strength, law.shear_strength,
-                            self.dt if self.steps > 0 else 0.0, f)
-        act = np.any(f != 0.0, axis=1)
-        pi, pj = a.pi[sel][act], a.pj[sel][act]
-        dxy = a.x[pj] - a.x[pi]
-        d = np.hypot(dxy[:, 0], dxy[:, 1])
-        ai = a.r[pi] + 0.5 * (d - a.r[pi] - a.r[pj])
-        cp = a.x[pi] + dxy * (ai / d)[:, None]
-        return pi, pj, cp, f[act, :2]
+        pi, pj, cp, f = pair_forces_at(self.a, self.law, pairs, self.sm, self.cfn, self.cft,
+                                       self.dt if self.moved else 0.0)
+        return pi, pj, cp, f[:, :2]
 
     def micro_stress(self, corrected=True, ids=None):
         """Micro stress (Eq. 25) [Pa], (n, 2, 2), or (k, 2, 2) for particles ``ids``.
@@ -402,3 +397,52 @@ class ExplicitSolver:
             s = stress.reaction_correction(s, a.r, a.reaction, a.reaction_moment,
                                            a.kinematic | a.rot_fixed)
         return s if ids is None else s[ids]
+
+
+def pair_forces_at(a, law, pairs=None, sm=None, cfn=0.0, cft=0.0, dt=0.0):
+    """The pair kernel's forces at the assembly's present state, the state left as it is.
+
+    Parameters
+    ----------
+    a : Assembly
+    law : ContactLaw
+    pairs : (q,) int or bool mask, optional
+        Only these pairs (default all).
+    sm, cfn, cft : optional
+        sqrt of the reduced masses and the damping factors (default: no
+        contact damping, as for a state at rest).
+    dt : float
+        The pending tangential increment's time step (0: none).
+
+    Returns
+    -------
+    pi, pj : (p,) int64
+        Pairs that carry force.
+    contact_point : (p, 2) float
+        At r_i + gap/2 from i along n [m].
+    fpair : (p, 4) float
+        Force on pi from pj [N/m] and the torques on pi and pj [N m/m].
+    """
+    sel = np.arange(a.n_pairs) if pairs is None else np.arange(a.n_pairs)[pairs]
+    f = np.zeros((len(sel), 4))
+    sm = np.zeros(a.n_pairs) if sm is None else sm
+    kernels.pair_forces(a.x, a.v, a.omega, a.r, a.pi[sel], a.pj[sel], a.g0[sel], a.ut[sel].copy(),
+                        a.state[sel].copy(), sm[sel], cfn, cft, law.kn, law.kt, law.friction,
+                        law.tensile_strength, law.shear_strength, dt, f)
+    act = np.any(f != 0.0, axis=1)
+    pi, pj = a.pi[sel][act], a.pj[sel][act]
+    dxy = a.x[pj] - a.x[pi]
+    d = np.hypot(dxy[:, 0], dxy[:, 1])
+    ai = a.r[pi] + 0.5 * (d - a.r[pi] - a.r[pj])
+    return pi, pj, a.x[pi] + dxy * (ai / d)[:, None], f[act]
+
+
+def resultants(a, law):
+    """(n, 3) resultant force [N/m] and torque [N m/m] on each particle at rest: pairs, weights, loads."""
+    pi, pj, _, f = pair_forces_at(a, law)
+    out = np.zeros((a.n, 3))
+    np.add.at(out, pi, np.column_stack([f[:, 0], f[:, 1], f[:, 2]]))
+    np.add.at(out, pj, np.column_stack([-f[:, 0], -f[:, 1], f[:, 3]]))
+    out[:, :2] += a.mass[:, None] * a.gravity[None, :] + a.f_ext
+    out[:, 2] += a.t_ext
+    return out

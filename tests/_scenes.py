@@ -24,6 +24,7 @@ STATIC = """
 [install]
 strategy = "static"
 calibrate = false
+accuracy = 0.02
 [contact]
 kn = 12.5e9
 kt_kn = 0.24

@@ -147,7 +147,7 @@ def test_an_interrupted_run_leaves_the_previous_results(tmp_path, monkeypatch):
     scene = tmp_path / "small.toml"
     scene.write_text(SMALL_RUN.format(nu=0.19))
     out = tmp_path / "out"
-    first = run_scene(scene, out=out, progress=False)
+    first = run_scene(scene, out=out, progress=False).report
     before = sorted(p.name for p in out.iterdir())
 
     def interrupted(*a, **k):

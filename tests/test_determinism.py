@@ -14,14 +14,16 @@ def _run(tmp_path, name, threads):
     scene.write_text(json.dumps(small_tunnel("dem")))
     out = tmp_path / name
     code = ("import json, sys; from coupling import run_scene; "
-            f"run_scene(json.load(open({str(scene)!r})), out={str(out)!r}, progress=False)")
+            f"run_scene(json.load(open({str(scene)!r})), out={str(out)!r}, progress=False).report")
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
     p = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert p.returncode == 0, p.stderr
     rep = json.loads((out / "report.json").read_text())
     rep.pop("timing")
-    with np.load(out / "handover.npz") as z:
-        arrays = {k: z[k] for k in z.files}
+    arrays = {}
+    for name in ("handover.npz", "state.npz"):
+        with np.load(out / name) as z:
+            arrays.update({f"{name}:{k}": z[k] for k in z.files})
     return rep, arrays
 
 

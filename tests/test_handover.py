@@ -14,7 +14,7 @@ from _scenes import small_tunnel
 @pytest.fixture(scope="module")
 def tunnel_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("tunnel") / "out"
-    report = run_scene(small_tunnel("dem"), out=out, progress=False)
+    report = run_scene(small_tunnel("dem"), out=out, progress=False).report
     return out, report
 
 
@@ -102,7 +102,7 @@ def test_a_ring_around_a_continuum_core_hands_over_both_interfaces(tmp_path):
     rock and tunnel; the core floats once the zone is out, its rigid motion removed."""
     s = small_tunnel("continuum")
     s["farfield"]["tunnel"].update(ring=1.2, radius=1.5, h_fine=1.2)
-    report = run_scene(s, out=tmp_path / "ring", progress=False)
+    report = run_scene(s, out=tmp_path / "ring", progress=False).report
     ho = report["handover"]
     assert ho["interfaces"] == ["rock", "tunnel"]
     assert ho["force_balance_error"]["resultant"] <= FORCE_BALANCE_BOUNDS["resultant"]
@@ -131,7 +131,7 @@ def test_a_users_mesh_with_an_opening_hands_over_the_rock_side_only(tmp_path):
     rim = zone.boundary | zone.free_surface
     assert rim[near].sum() > 50 and zone.free_surface[near & rim].all() and not zone.boundary[near].any()
     assert not zone.free_surface[~near].any()
-    report = run_scene(scene, out=tmp_path / "out", progress=False)
+    report = run_scene(scene, out=tmp_path / "out", progress=False).report
     ho = report["handover"]
     assert ho["interfaces"] == ["ground"]
     assert ho["force_balance_error"]["resultant"] <= FORCE_BALANCE_BOUNDS["resultant"]

@@ -72,7 +72,7 @@ def test_strategies_a_and_b_agree_and_hit_the_target(square_zone):
 
 def test_calibrated_run_meets_the_accuracy(tmp_path):
     scene = _scene(SQUARE, install={"accuracy": 0.005})
-    rep = run_scene(scene, out=tmp_path / "sq", progress=False)
+    rep = run_scene(scene, out=tmp_path / "sq", progress=False).report
     assert rep["converged"] and rep["relative_error"]["norm"] <= 0.005
     t, a = rep["target"], rep["averaged"]
     for c in ("sxx", "syy"):
@@ -97,7 +97,7 @@ def test_rotated_principal_stresses_in_an_l_shaped_zone(tmp_path):
     """sxy != 0 in a non-convex zone: each component's mean within 1 % of the target's norm."""
     ell = [[-1.2, -1.2], [1.2, -1.2], [1.2, 0.0], [0.0, 0.0], [0.0, 1.2], [-1.2, 1.2]]
     s = {"kind": "uniform", "sxx": -3.0e6, "syy": -5.0e6, "sxy": 1.5e6}
-    rep = run_scene(_scene(ell, s, mean_radius=0.035), out=tmp_path / "l", progress=False)
+    rep = run_scene(_scene(ell, s, mean_radius=0.035), out=tmp_path / "l", progress=False).report
     t = np.array([s["sxx"], s["syy"], s["sxy"]])
     norm = np.sqrt(t[0] ** 2 + t[1] ** 2 + 2 * t[2] ** 2)
     for j, c in enumerate(("sxx", "syy", "sxy")):
@@ -110,7 +110,7 @@ def test_geostatic_field_in_a_tall_zone(tmp_path):
     s = {"kind": "geostatic", "surface_y": 0.0, "K0": 0.5}
     scene = _scene(zone, s, mean_radius=0.06, domain={"fixed_point": [0.0, -30.0]},
                    particles={"seed": 1})
-    rep = run_scene(scene, out=tmp_path / "g", progress=False)
+    rep = run_scene(scene, out=tmp_path / "g", progress=False).report
     assert rep["inverse_displacement"]["incompatibility"] < 1e-8
     assert rep["quasi_static"]["reached"]
     assert rep["field_error"]["rms"] <= 0.03
@@ -158,7 +158,7 @@ def test_static_strategy_carries_the_weight_of_a_geostatic_zone(tmp_path):
     scene = _scene([[-2.5, -20.0], [2.5, -20.0], [2.5, 0.0], [-2.5, 0.0]],
                    {"kind": "geostatic", "K0": 0.5, "surface_y": 0.0}, mean_radius=0.08,
                    install={"strategy": "static"})
-    rep = run_scene(scene, out=tmp_path / "geo", progress=False)
+    rep = run_scene(scene, out=tmp_path / "geo", progress=False).report
     assert rep["strategy"] == "static" and rep["steps"] == 0
     assert rep["field_error"]["rms"] <= 0.03 and rep["converged"]
 

@@ -27,15 +27,15 @@ def _calibrated_within(rep, accuracy=0.005):
 
 
 def test_paper_square_strategies_a_and_b(tmp_path):
-    rep = run_scene(EXAMPLES / "paper_square.toml", out=tmp_path / "a", progress=False)
+    rep = run_scene(EXAMPLES / "paper_square.toml", out=tmp_path / "a", progress=False).report
     m = _calibrated_within(rep)
     scene = load_scene(EXAMPLES / "paper_square.toml")
     scene["install"].update(strategy="B", calibrate=False)
     scene["contact"].update(kn=rep["contact"]["kn"], kt_kn=rep["contact"]["kt_kn"])
-    b = _means(run_scene(scene, out=tmp_path / "b", progress=False))
+    b = _means(run_scene(scene, out=tmp_path / "b", progress=False).report)
     for c in ("sxx", "syy"):
         assert abs(b[c] - m[c]) <= 0.005 * abs(m[c]), c           # Table 3 against Table 2
 
 
 def test_paper_arbitrary_shape(tmp_path):
-    _calibrated_within(run_scene(EXAMPLES / "paper_arbitrary.toml", out=tmp_path / "arb", progress=False))
+    _calibrated_within(run_scene(EXAMPLES / "paper_arbitrary.toml", out=tmp_path / "arb", progress=False).report)

@@ -259,7 +259,7 @@ def test_run_with_output_lammps_writes_the_export_beside_the_report(tmp_path):
     scene["output"].update(lammps=True, vtk=False)
     from coupling.commands.run import run_scene
 
-    report = run_scene(scene, out=tmp_path / "run", progress=False)
+    report = run_scene(scene, out=tmp_path / "run", progress=False).report
     assert "lammps" in report["files"]
     meta = json.loads((tmp_path / "run" / "lammps" / "insitu_lammps.json").read_text())
     assert meta["n_particles"] == report["n_particles"]

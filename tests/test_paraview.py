@@ -24,7 +24,7 @@ FILES = ("particles.pvd", "bonds.vtp", "interface.vtp", "farfield.vtu", "farfiel
 @pytest.fixture(scope="module")
 def outputs(tmp_path_factory):
     out = tmp_path_factory.mktemp("pv") / "out"
-    report = run_scene(small_tunnel("dem"), out=out, progress=False)
+    report = run_scene(small_tunnel("dem"), out=out, progress=False).report
     p = subprocess.run([PVPYTHON, str(script("inspect_outputs.py")), *[str(out / f) for f in FILES]],
                        capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr

@@ -1,10 +1,11 @@
 """``insitu run``: the whole installation of a scene, its report and its files."""
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..physics import handover
+from ..physics import handover, state
 from ..physics.calibration import relations
 from ..physics.installation import install_scene, rve_size_study, status, warnings
 from ..physics.statistics import packing_figures
@@ -18,8 +19,17 @@ from ..scene.plan import plan_scene
 SCHEMA = "insitu.report/1"
 
 
-def run_scene(source, out=None, progress=True):
-    """Install the virgin stress of a scene and write its report (the Python API of ``insitu run``).
+@dataclass
+class RunResult:
+    """What ``insitu run`` produced: ``report`` (report.json's content) and ``state`` (the installed
+    :class:`coupling.physics.state.InstalledState`, as state.npz holds it)."""
+
+    report: dict
+    state: object
+
+
+def run_scene(source, out=None, progress=True, farfield=None):
+    """Install the virgin stress of a scene and write its results (the Python API of ``insitu run``).
 
     Parameters
     ----------
@@ -29,25 +39,30 @@ def run_scene(source, out=None, progress=True):
         Output folder (default ``out/<scene name>``); replaced when complete.
     progress : bool
         Show progress bars on stderr.
+    farfield : fem.FarField, optional
+        A far field in memory (a user's scikit-fem model: :meth:`fem.FarField.from_skfem`) in place of
+        the scene's ``[farfield]``; the hand-over and the particles' weight as for a ``.msh`` scene.
 
     Returns
     -------
-    dict
-        The content of ``report.json``.
+    RunResult
+        ``.report`` (the content of ``report.json``) and ``.state`` (the installed state).
     """
     t_start = time.perf_counter()
-    scene = load_scene(source)
+    scene = load_scene(source, farfield=farfield)
     out = Path(out) if out is not None else Path("out") / scene["name"]
     with output_folder(out, protect=input_files(scene), command="run") as stage:     # refused before any work
         bars = (lambda label: Progress(label, enabled=progress))
         bar = bars("target")
-        plan = plan_scene(scene)              # what check says: the same refusals, before packing
+        plan = plan_scene(scene, farfield=farfield)   # what check says: the same refusals, before packing
         t = plan.target
         bar.done(t.kind + (f" (FE model of {t.farfield.n_nodes()} nodes)" if t.farfield else ""))
         inst = install_scene(plan, bars)
         report = make_report(inst)
         t_out = time.perf_counter()
         bar = bars("output")
+        installed = state.of_installation(inst)
+        state.write(installed, stage)
         write_files(stage, inst)
         report["timing"] = {"total_s": 0.0, "packing_s": inst.seconds["packing"],
                             "calibration_s": inst.seconds["calibration"], "install_s": float(inst.result.seconds),
@@ -57,7 +72,7 @@ def run_scene(source, out=None, progress=True):
         report["files"] = sorted([p.name for p in stage.iterdir() if not p.name.startswith(".")] + ["report.json"])
         write_json(stage / "report.json", report)
         bar.done(f"{len(report['files'])} files")
-    return report
+    return RunResult(report, installed)
 
 
 def make_report(inst):
@@ -87,8 +102,9 @@ def make_report(inst):
     report["handover"] = None
     if inst.handover is not None:
         report["handover"] = handover.summary(inst.handover)
-        report["handover"]["round_trip"] = (handover.round_trip(plan.target.farfield, inst.handover)
-                                            if plan.target.farfield.load == "gravity" else None)
+        ff = plan.target.farfield
+        report["handover"]["round_trip"] = (handover.round_trip(ff, inst.handover)
+                                            if ff.has_displacement and ff.supported else None)
     return report
 
 

@@ -44,7 +44,7 @@ import numpy as np
 import dem
 
 from ..physics.calibration import next_parameters
-from ..physics.dem_setup import RELAX_RATIO, G, explicit_solver, make_assembly, step_counts
+from ..physics.dem_setup import G, explicit_solver, make_assembly, step_counts
 from ..physics.statistics import frob, summary
 from ..physics.strategies import STRATEGIES, install_static
 
@@ -53,6 +53,9 @@ SCHEMA = "insitu.lammps/1"
 DAMPING_TYPES = 8
 #: relative mismatch of the averaged means (to insitu's) at which the stiffness tuning stops
 TUNE_TOLERANCE = 2e-4
+#: the quasi-static criterion of the LAMMPS run (its ratio is measured on the Cundall-damped forces, by
+#: chunks of CHUNK steps: insitu's own installation's 1e-5 is not what LAMMPS's monitor resolves)
+RELAX_RATIO = 1e-4
 #: steps between two checks of the quasi-static state in LAMMPS
 CHUNK = 100
 STATISTICS = ("target", "micro", "averaged", "relative_error", "field_error")
@@ -132,7 +135,9 @@ def export(out, zone, kn, kt_kn, scene, target, reference, relations, strategy=N
     if strategy not in STRATEGIES or not STRATEGIES[strategy].explicit:     # LAMMPS runs an explicit one
         strategy = next(name for name, s in STRATEGIES.items() if s.explicit)
     ref_stats = summary(zone, reference, target)
-    kr, ks, tuning = bpm_stiffness(zone, kn, kt_kn, scene, ref_stats.averaged.mean, relations)
+    # the BPM bond is tuned like for like: the linear midpoint-lever response to insitu's linear one
+    linear = summary(zone, install_static(zone, kn, kt_kn, scene, newton=False), target)
+    kr, ks, tuning = bpm_stiffness(zone, kn, kt_kn, scene, linear.averaged.mean, relations)
     a, law, damping = make_assembly(zone, kr, ks / kr, scene)
     bonded = a.state == dem.BONDED
     pi, pj = a.pi[bonded], a.pj[bonded]

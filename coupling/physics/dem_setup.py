@@ -9,7 +9,8 @@ import math
 import dem
 
 #: quasi-static: the mean unbalanced force of the free particles below this fraction of the mean pair force
-RELAX_RATIO = 1e-4
+#: (an order below the 1e-4 a later stage relaxes to, so that the installed state continues unchanged)
+RELAX_RATIO = 1e-5
 #: the relaxation goes on past ``relax_time`` until quasi-static, up to this many times it (a zone 20 m
 #: tall needs about 17 ms where the paper's 5 m square needs 7)
 RELAX_CAP = 10.0

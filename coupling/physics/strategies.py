@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dem import BROKEN
+from dem import BONDED, BROKEN
 from dem import stress as dstress
 
 from .dem_setup import RELAX_RATIO, explicit_solver, make_assembly, step_counts
@@ -43,6 +43,9 @@ class Installed:
     loaded: dict = None          # the state at the end of loading: x, velocity, micro, averaged
     forces: tuple = None         # (pi, pj, force on pi from pj [N/m]) of the final state
     n_overloaded: int = 0        # bonds of a static state beyond the strengths (they would break)
+    law: object = None           # the contact law and damping of the run (the solver's, for explicit runs)
+    damping: object = None
+    held: np.ndarray = None      # (n,) bool: particles a static solve held (rattlers, load-driven mechanisms)
 
     @property
     def n_broken(self):
@@ -140,11 +143,11 @@ def install_explicit(zone, kn, kt_kn, scene, strategy="A", track=None, progress=
     hist = solver.history.as_arrays()
     pi, pj, _, force = solver.contact_forces()
     return Installed(a, solver, micro, averaged, r_rve, solver.steps, dt, quasi, ratio, hist, loaded=loaded,
-                     forces=(pi, pj, force))
+                     forces=(pi, pj, force), law=law, damping=damp, held=np.zeros(a.n, bool))
 
 
 def install_static(zone, kn, kt_kn, scene, strategy="static", track=None, progress=None, relax_ratio=None,
-                   lever="contact"):
+                   lever="contact", newton=True):
     """Strategy ``static``: the relaxed state solved directly, as the linear equilibrium of the bonds.
 
     The boundary particles get their target displacement, the others (and all
@@ -156,24 +159,102 @@ def install_static(zone, kn, kt_kn, scene, strategy="static", track=None, progre
     BPM bonds act (the LAMMPS export tunes its stiffnesses with it).
     ``strategy``, ``track`` and ``relax_ratio`` are those of every installer
     (:data:`STRATEGIES`); a static solve has no time history to follow.
+    ``newton`` (contact lever only): correct the linear state to the
+    geometrically exact equilibrium of the explicit law (:func:`_newton`).
     """
-    from dem.static import solve_static, static_micro_stress, static_pair_forces
+    from dem.static import StaticSystem, static_micro_stress, static_pair_forces
 
-    a, law, _ = make_assembly(zone, kn, kt_kn, scene)
-    sol = solve_static(a, law, displacement=(zone.x_target - zone.x_free)[zone.boundary], fixed=zone.boundary,
-                       gravity=zone.gravity, lever=lever)
+    a, law, damp = make_assembly(zone, kn, kt_kn, scene)
+    system = StaticSystem(a, law, fixed=zone.boundary, lever=lever)
+    sol = system.solve((zone.x_target - zone.x_free)[zone.boundary], gravity=zone.gravity)
     micro = dstress.voigt(static_micro_stress(a, law, sol))
     pi, pj, _, force = static_pair_forces(a, law, sol)
-    a.x = zone.x_free + sol.u
-    a.theta = sol.theta.copy()
-    a.reaction, a.reaction_moment = sol.reaction.copy(), sol.reaction_moment.copy()
+    _continuable(a, zone, law, sol)
+    if newton and lever == "contact":      # the explicit law's own equilibrium at the installed positions
+        pi, pj, force, micro = _newton(a, law, system, sol)
     r_rve = scene["install"]["rve_factor"] * zone.r.max()
     averaged = dstress.rve_average(a.x, a.r, micro, zone.loops, r_rve)
     if progress:
         progress(1.0)
     quasi = sol.residual <= 1e-6
     return Installed(a, None, micro, averaged, r_rve, 0, None, quasi, float(sol.residual), {},
-                     forces=(pi, pj, force), n_overloaded=overloaded(a.x, pi, pj, force, law))
+                     forces=(pi, pj, force), n_overloaded=overloaded(a.x, pi, pj, force, law), law=law,
+                     damping=damp, held=sol.held.copy())
+
+
+#: Newton steps taking the linear static state to the geometrically exact equilibrium of the bonds
+NEWTON_STEPS = 2
+
+
+def _newton(a, law, system, sol):
+    """Correct the linear state (in place) to the equilibrium of the explicit law at its positions.
+
+    The linear solve leaves each bond force off by the rotation of the bond
+    (O(strain) of the force: an unbalanced ratio of ~1e-4 at the paper's
+    stresses); :data:`NEWTON_STEPS` steps with the factorised stiffness bring
+    it to O(strain^2). Reactions become what the constraints now carry.
+
+    Returns
+    -------
+    pi, pj, force, micro
+        The bonds carrying force, the force on pi from pj [N/m], and the
+        corrected micro stress (n, 3) [Pa] of the corrected state.
+    """
+    from dem.solver import pair_forces_at, resultants
+    from dem.stiffness import pair_geometry
+
+    free = ~(a.kinematic | sol.held)
+    for _ in range(NEWTON_STEPS):
+        r = resultants(a, law)
+        r[~free, :2] = 0.0
+        r[a.rot_fixed, 2] = 0.0
+        d = system.correct(r)
+        bonds = sol.bonds
+        pi, pj = a.pi[bonds], a.pj[bonds]
+        _, t, ai, aj = pair_geometry(a.x, a.r, pi, pj)
+        a.ut[bonds] += np.einsum("ij,ij->i", d[pj, :2] - d[pi, :2], t) - aj * d[pj, 2] - ai * d[pi, 2]
+        a.x += d[:, :2]
+        a.theta += d[:, 2]
+    r = resultants(a, law)
+    held = a.kinematic | sol.held
+    a.reaction = np.where(held[:, None], -r[:, :2], 0.0)
+    a.reaction_moment = np.where(a.rot_fixed, -r[:, 2], 0.0)
+    pi, pj, cp, f = pair_forces_at(a, law)
+    s = dstress.micro_stress(a.x, a.r, pi, pj, cp, f[:, :2])
+    s = dstress.reaction_correction(s, a.r, a.reaction, a.reaction_moment, a.kinematic | a.rot_fixed)
+    return pi, pj, f[:, :2], dstress.voigt(s)
+
+
+def _continuable(a, zone, law, sol):
+    """Make the assembly the static state an explicit solver continues in equilibrium (in place).
+
+    Positions and rotations of the solution (held particles at their target
+    places); each network bond's shear spring is its tangential relative
+    displacement (the static force kt d_t); bonds outside the network (with a
+    held end) are seated force-free where they are; the boundary and the held
+    particles are constrained (held rotations too), with the solve's reactions;
+    at rest.
+    """
+    from dem.stiffness import pair_geometry
+
+    bonds = sol.bonds
+    pi, pj = a.pi[bonds], a.pj[bonds]
+    _, t, ai, aj = pair_geometry(a.x, a.r, pi, pj, sol.lever)
+    du = sol.u[pj] - sol.u[pi]
+    a.ut[bonds] = np.einsum("ij,ij->i", du, t) - aj * sol.theta[pj] - ai * sol.theta[pi]
+    a.x = zone.x_free + sol.u
+    a.x[sol.held] = zone.x_target[sol.held]
+    a.theta = sol.theta.copy()
+    loose = (a.state == BONDED) & ~bonds
+    d = np.linalg.norm(a.x[a.pj[loose]] - a.x[a.pi[loose]], axis=1)
+    a.g0[loose] = d - a.r[a.pi[loose]] - a.r[a.pj[loose]]
+    a.ut[loose] = 0.0
+    a.kinematic = zone.boundary | sol.held
+    a.v_prescribed[:] = 0.0
+    a.rot_fixed = sol.rot_fixed | sol.held
+    a.v[:] = 0.0
+    a.omega[:] = 0.0
+    a.reaction, a.reaction_moment = sol.reaction.copy(), sol.reaction_moment.copy()
 
 
 def overloaded(x, pi, pj, force, law):

@@ -58,8 +58,10 @@ class Target:
     loops: list = field(default_factory=list)
 
 
-def build_target(scene):
+def build_target(scene, farfield=None):
     """:class:`Target` and the DEM zone's loops (current configuration) of a validated scene.
+
+    ``farfield``: a :class:`fem.FarField` given in memory, in place of the scene's ``[farfield]``.
 
     Raises
     ------
@@ -68,7 +70,10 @@ def build_target(scene):
         needed groups, a polygon outside the far-field mesh ...).
     """
     m, vs, ff_s, dom = scene["material"], scene["virgin_stress"], scene["farfield"], scene["domain"]
-    farfield = _farfield(scene) if (ff_s["mesh"] is not None or ff_s["tunnel"] is not None) else None
+    if farfield is None and scene.get("external_farfield"):
+        raise SceneError("farfield: this scene's far field was given in memory; pass it again (farfield=...)")
+    if farfield is None:
+        farfield = _farfield(scene) if (ff_s["mesh"] is not None or ff_s["tunnel"] is not None) else None
     if dom["polygon"] is not None:
         loops = [np.asarray(dom["polygon"], float)] + [np.asarray(h, float) for h in dom["holes"]]
         if farfield is not None:
@@ -98,7 +103,7 @@ def build_target(scene):
         t = Target("farfield", farfield.stress_at, farfield.uniform if farfield.load == "uniform" else None,
                    farfield.load != "uniform", farfield,
                    f"far field ({farfield.load}) of "
-                   + (farfield.mesh.source if ff_s["mesh"] is not None else "the built-in tunnel scene "
+                   + (farfield.mesh.source if ff_s["tunnel"] is None else "the built-in tunnel scene "
                       + ", ".join(f"{k} {v}" for k, v in ff_s["tunnel"].items())))
     t.loops = loops
     _check_covered(t, loops)

@@ -13,13 +13,18 @@ from pathlib import Path
 
 from .schema import MIN_STRESS, REQUIRED, REQUIRED_SECTIONS, SCHEMA, SceneError, show, string
 
-def load_scene(source):
+def load_scene(source, farfield=None):
     """Read and validate a scene.
 
     Parameters
     ----------
     source : str, Path or dict
         A TOML file, or the already-parsed dict.
+    farfield : fem.FarField, optional
+        A far field given in memory (:meth:`fem.FarField.from_skfem`) in place
+        of the scene's ``[farfield]``: the scene then gives no mesh, tunnel,
+        points, load or DEM group, and its zone is the far field's unless
+        ``[domain] polygon`` says otherwise.
 
     Returns
     -------
@@ -32,19 +37,20 @@ def load_scene(source):
     SceneError
         Naming the key or file and what was expected.
     """
-    path = None
+    path, given = None, None
     if isinstance(source, dict):
         raw = dict(source)
         path = raw.pop("path", None)           # a scene loaded before validates again
         path = Path(path) if path is not None else None
-        given = raw.pop("given", None)
-        if given is not None:                  # ... and keeps what its file gave (not the defaults)
-            return _validate(raw, path, set(given))
+        given = raw.pop("given", None)         # ... and keeps what its file gave (not the defaults)
+        given = None if given is None else set(given)
+        external = raw.pop("external_farfield", False)
+        farfield = farfield if farfield is not None else (True if external else None)
     else:
         path = Path(source)
         raw = _parse(read_input(path, "scene file", MAX_SCENE_BYTES, SceneError), path)
     try:
-        return _validate(raw, path)
+        return _validate(raw, path, given, external=farfield is not None)
     except RecursionError:
         raise SceneError(f"{path or 'scene'}: tables nested too deep to be a scene") from None
 
@@ -100,7 +106,7 @@ def closest(word, valid):
     return f"; did you mean '{near[0]}'?" if near else ""
 
 
-def _validate(raw, path, given=None):
+def _validate(raw, path, given=None, external=False):
     scene = {}
     unknown = set(raw) - set(SCHEMA) - {"name"}
     if unknown:
@@ -143,8 +149,20 @@ def _validate(raw, path, given=None):
         given = {f"{sec}.{k}" for sec in SCHEMA if isinstance(raw.get(sec), dict)
                  for k, v in raw[sec].items() if v is not None}
     scene["given"] = sorted(given)
+    scene["external_farfield"] = bool(external)
+    if external:
+        _external_farfield(scene)
     _cross_checks(scene)
     return scene
+
+
+def _external_farfield(scene):
+    """The scene's ``[farfield]`` gives nothing a far field in memory would make unused."""
+    if scene["virgin_stress"]["kind"] != "farfield":
+        raise SceneError(f"virgin_stress.kind: a far field given in memory needs kind = 'farfield', got "
+                         f"{scene['virgin_stress']['kind']!r}")
+    _refuse_given(scene, [f"farfield.{k}" for k in ("mesh", "tunnel", "points", "load", "dem_group", "weight")],
+                  "the far field is given in memory (farfield=), its mesh, load and DEM group with it")
 
 
 #: keys of [virgin_stress] that each way of giving the virgin stress uses (the others must not be given)
@@ -212,7 +230,7 @@ def _consistent(scene):
 def _cross_checks(scene):
     vs, dom, ff = scene["virgin_stress"], scene["domain"], scene["farfield"]
     _consistent(scene)
-    mesh_domain = ff["mesh"] is not None or ff["tunnel"] is not None
+    mesh_domain = ff["mesh"] is not None or ff["tunnel"] is not None or scene["external_farfield"]
     if dom["polygon"] is None and not mesh_domain:
         raise SceneError("domain.polygon: required (or a far-field mesh with a DEM group: "
                          "farfield.mesh or [farfield.tunnel])")

@@ -70,7 +70,7 @@ class Plan:
     warnings: list = field(default_factory=list)
 
 
-def plan_scene(source, available=None, strategy=None):
+def plan_scene(source, available=None, strategy=None, farfield=None):
     """Validate a scene as far as can be done before packing; refuse what a run would refuse.
 
     Parameters
@@ -82,6 +82,8 @@ def plan_scene(source, available=None, strategy=None):
     strategy : str, optional
         Run this strategy instead of the scene's (the LAMMPS export tunes on
         ``static``).
+    farfield : fem.FarField, optional
+        A far field in memory in place of the scene's ``[farfield]``.
 
     Returns
     -------
@@ -92,12 +94,12 @@ def plan_scene(source, available=None, strategy=None):
     SceneError
         Naming the key or file and what was expected.
     """
-    scene = load_scene(source)
+    scene = load_scene(source, farfield=farfield)
     if strategy is not None:
         scene = {**scene, "install": dict(scene["install"], strategy=strategy)}
     chosen, why = strategies.choose(scene)
     scene = {**scene, "install": dict(scene["install"], strategy=chosen.name)}
-    target = build_target(scene)
+    target = build_target(scene, farfield)
     have = available_memory() if available is None else available
     n, need = memory_needed(scene, target.loops, have)
     _check_strain(scene, target)
