@@ -71,7 +71,7 @@ class Solution:
     """
 
     basis: Basis
-    u: np.ndarray
+    u: np.ndarray            # None where only the stress is known (a user's stresses at points)
     corner_stress: np.ndarray
     held: np.ndarray = None
     floating: list = None
@@ -101,7 +101,7 @@ def facets_of_edges(m, edges):
     return order[pos]
 
 
-def _vector_basis(m, order, elements=None):
+def vector_basis(m, order, elements=None):
     """The P1/P2 vector basis on ``m`` (integration exact for the stiffness), optionally on some elements."""
     elem = ElementVector(ElementTriP2() if order == 2 else ElementTriP1())
     return Basis(m, elem, intorder=2 * order, elements=elements)
@@ -166,7 +166,7 @@ def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, or
     fixed, traction = dict(fixed or {}), dict(traction or {})
     mesh.require(lines=list(fixed) + list(traction))
     m = skfem_mesh(mesh)
-    basis = _vector_basis(m, order, elements)
+    basis = vector_basis(m, order, elements)
     elem = basis.elem
     K = _stiffness(basis, E, nu)
     f = _weight(basis, body)
@@ -349,7 +349,7 @@ def boundary_flux(m, order, elements, E, nu, body, u=None, stress=None):
         The vector basis (its ``nodal_dofs`` / ``facet_dofs`` index the result).
     f : (N,) float
     """
-    basis = _vector_basis(m, order, elements)
+    basis = vector_basis(m, order, elements)
     f_body = _weight(basis, body)
     if u is not None:
         return basis, _stiffness(basis, E, nu) @ u - f_body

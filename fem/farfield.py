@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 from skfem import Basis, ElementTriP1
 
-from .elasticity import boundary_flux, check_material, skfem_mesh, solve_elastic, vector_at
+from .elasticity import boundary_flux, check_material, skfem_mesh, solve_elastic, vector_at, vector_basis
 from .locate import Locator
 from .mesh import MeshError, read_msh
 from .vtkfile import put, save, tensor9
@@ -53,10 +53,14 @@ class FarField:
         Lagrange order of the FE space (2: P2, mid-side nodes on interfaces).
     g : float
         Gravitational acceleration [m/s^2].
+    solution : fem.elasticity.Solution, optional
+        For ``gravity``: a solve done elsewhere (the user's own, see
+        :meth:`from_skfem`) instead of insitu's; its ``u`` may be None when
+        only the stress is known.
     """
 
     def __init__(self, mesh, E, nu, density, load="gravity", *, dem_group="dem", surface_y=None, K0=0.5,
-                 sxx_tectonic=0.0, stress=None, order=2, g=G):
+                 sxx_tectonic=0.0, stress=None, order=2, g=G, solution=None):
         check_material(E, nu, density)
         if load not in LOADS:
             raise ValueError(f"load: expected one of {', '.join(LOADS)}, got {load!r}")
@@ -73,10 +77,14 @@ class FarField:
         self.skm = skfem_mesh(mesh)
         self.locator = Locator(mesh.p, mesh.t)
         self.solution = None
-        if load == "gravity":
-            mesh.require(lines=["left", "right", "bottom"])
+        if load == "gravity" and solution is not None:
+            self.solution = solution
+        elif load == "gravity":
+            mesh.require(lines=list(self.SUPPORTS))
             self.solution = solve_elastic(mesh, E, nu, body=(0.0, -density * g),
                                           fixed={"left": "x", "right": "x", "bottom": "xy"}, order=order)
+        elif solution is not None:
+            raise ValueError(f"solution: a solve stands for load 'gravity', not {load!r}")
         elif load == "geostatic":
             self.surface_y = float(mesh.p[:, 1].max() if surface_y is None else surface_y)
             self.K0, self.sxx_tectonic = float(K0), float(sxx_tectonic)
@@ -94,6 +102,61 @@ class FarField:
     def from_msh(cls, path, E, nu, density, load="gravity", **kw):
         """Read a gmsh ``.msh`` (2D, named physical groups) and build the model (see the class)."""
         return cls(read_msh(path), E, nu, density, load, **kw)
+
+    @classmethod
+    def from_skfem(cls, mesh, E, nu, density, load="gravity", dem_group="dem", displacement=None, stress=None,
+                   **kw):
+        """A user's scikit-fem model in memory.
+
+        Parameters
+        ----------
+        mesh : skfem.MeshTri
+            ``mesh.subdomains`` names the element sets (``dem_group`` is the
+            DEM zone, every other one continuum); ``mesh.boundaries`` the
+            facet sets (``left``, ``right`` rollers and ``bottom`` fixed are
+            the supports of insitu's own gravity solve, its round trip and the
+            excavation's far field). Node ``v`` of the mesh is FE node ``v``;
+            the mid-side node of facet ``f`` (P2) is ``mesh.p.shape[1] + f``.
+        E, nu, density, load, dem_group
+            As the class.
+        displacement : (skfem.Basis, (N,) ndarray), optional
+            The user's own solve (``ElementVector`` of ``ElementTriP1`` or
+            ``ElementTriP2`` on ``mesh``), for ``load = "gravity"``: its field is
+            taken exactly (the stress reproduced to round-off at any point).
+        stress : ((q, 2) ndarray, (q, 3) ndarray), optional
+            Or the user's stresses ``(sxx, syy, sxy)`` [Pa] at their own
+            quadrature points: fitted linearly in each element (exact for a P2
+            solve given three points an element, e.g. ``intorder=2``).
+
+        Raises
+        ------
+        ValueError
+            Naming the argument: not a MeshTri, no subdomains, a basis on
+            another mesh or of another element, a stress point outside the
+            mesh, an element without stress points.
+        """
+        from .skfem_model import solution_of, to_femesh
+
+        femesh = to_femesh(mesh)
+        if displacement is not None and stress is not None:
+            raise ValueError("displacement, stress: give one (the user's solve or its stresses), not both")
+        solution = None
+        if displacement is not None or stress is not None:
+            if load != "gravity":
+                raise ValueError(f"load: a user's own solve (displacement= or stress=) is taken as the gravity "
+                                 f"solve of the virgin state: load must be 'gravity', got {load!r}")
+            solution = solution_of(femesh, E, nu, kw.get("order", 2), displacement, stress)
+        return cls(femesh, E, nu, density, load, dem_group=dem_group, solution=solution, **kw)
+
+    @property
+    def supported(self):
+        """The mesh has the supports of a gravity solve (line groups ``left``, ``right``, ``bottom``)."""
+        return all(name in self.mesh.lines for name in self.SUPPORTS)
+
+    @property
+    def has_displacement(self):
+        """The far field's displacement is known (a gravity solve with its DOFs)."""
+        return self.solution is not None and self.solution.u is not None
 
     # ------------------------------------------------------------- stress
     def _formula(self, x):
@@ -117,7 +180,7 @@ class FarField:
 
     def displacement_at(self, points):
         """FE displacement [m] at points (m, 2), for ``gravity`` (None for an assigned stress)."""
-        if self.solution is None:
+        if not self.has_displacement:
             return None
         x = np.atleast_2d(np.asarray(points, float))
         elem, bary = self.locator.find(x, "displacement points")
@@ -342,10 +405,11 @@ class FarField:
         """Virgin-stress nodal forces at ``ids`` by the flux of the zone elements along the chosen edges."""
         zone = self.mesh.surfaces[self.dem_group]
         body = (0.0, 0.0) if self.load == "uniform" else (0.0, -self.density * self.g)
-        if self.solution is not None:
+        if self.has_displacement:
             basis, f = boundary_flux(self.skm, self.order, zone, self.E, self.nu, body, u=self.solution.u)
         else:
-            basis, f = boundary_flux(self.skm, self.order, zone, self.E, self.nu, body, stress=self._formula)
+            field = self._formula if self.solution is None else self.stress_at
+            basis, f = boundary_flux(self.skm, self.order, zone, self.E, self.nu, body, stress=field)
         forces = f[self.node_dofs(ids, basis)]
         if not np.all(keep):
             # a node shared with an edge left out: only the part its chosen edges carry (the trace share)
@@ -366,15 +430,19 @@ class FarField:
 
     def node_dofs(self, ids, basis=None):
         """(k, 2) displacement DOFs (x, y) of FE node ids in the P1/P2 basis of the solution (or ``basis``)."""
-        if basis is None and self.solution is None:
-            raise ValueError("node_dofs: the far field has no FE solution (load is not 'gravity')")
         ids = np.asarray(ids, np.int64)
-        b, nv = basis if basis is not None else self.solution.basis, len(self.mesh.p)
+        b, nv = basis if basis is not None else self.basis(), len(self.mesh.p)
         out = np.empty((len(ids), 2), np.int64)
         corner = ids < nv
         out[corner] = b.nodal_dofs[:, ids[corner]].T
         out[~corner] = b.facet_dofs[:, ids[~corner] - nv].T
         return out
+
+    def basis(self):
+        """The vector P1/P2 basis of the far field (the solution's, or a new one on the mesh)."""
+        if self.solution is not None and self.solution.basis is not None:
+            return self.solution.basis
+        return vector_basis(self.skm, self.order)
 
     def rock_solution(self, ids, forces):
         """The gravity solve with the DEM zone taken out and ``forces`` on its interface nodes.
@@ -394,6 +462,7 @@ class FarField:
         """
         if self.load != "gravity":
             raise ValueError("rock_solution: needs the far field solved under gravity (load = 'gravity')")
+        self.mesh.require(lines=list(self.SUPPORTS))
         rock = np.flatnonzero(self.mesh.group_of_element() != list(self.mesh.surfaces).index(self.dem_group))
         dofs = self.node_dofs(ids)
         f = np.asarray(forces, float)
@@ -449,7 +518,8 @@ class FarField:
         if self.solution is None:
             centre = self._formula(self.mesh.p[self.mesh.t].mean(axis=1))
         else:
-            disp[:, :2] = self.solution.displacement_at_nodes()
+            if self.has_displacement:
+                disp[:, :2] = self.solution.displacement_at_nodes()
             centre = self.solution.corner_stress.mean(axis=1)
         grid = pv.UnstructuredGrid({pv.CellType.TRIANGLE: self.mesh.t.astype(np.int64)}, pts)
         put(grid.point_data, "displacement", disp)

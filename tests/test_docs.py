@@ -57,3 +57,10 @@ def test_pages_cite_nothing_outside_the_repository_and_link_to_what_exists():
             if "://" in target:
                 continue
             assert (page.parent / target).exists(), (page.name, target)
+
+
+def test_every_array_of_the_state_file_is_documented():
+    from coupling.physics.state import ARRAYS
+    page = (ROOT / "docs" / "formats.md").read_text()
+    for key in ARRAYS:
+        assert f"| `{key}` |" in page, key
