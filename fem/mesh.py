@@ -148,8 +148,10 @@ def check_node_tags(path):
     for number, tags in elements:
         bad = [t for t in tags if t not in valid]
         if bad:
+            have = (f"its nodes are numbered {int(nodes.min())}..{int(nodes.max())}" if nodes.size
+                    else "it has no nodes")
             raise MeshError(f"{path}: element {number} refers to node {bad[0]}, which the file does not have "
-                            f"(its nodes are numbered {int(nodes.min())}..{int(nodes.max())})")
+                            f"({have})")
 
 
 def _node_tags_v2(lines):

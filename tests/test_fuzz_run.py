@@ -207,6 +207,19 @@ def test_a_damaged_mesh_is_read_whole_or_refused_naming_the_file(data, mesh_text
         assert edges.min(initial=0) >= 0 and edges.max(initial=0) < len(m.p)
 
 
+def test_a_mesh_whose_node_section_lists_no_nodes_is_refused_naming_the_file(mesh_text, tmp_path):
+    # found by the fuzzer above: "$Nodes" declaring -1 blocks left no node tags, and the refusal
+    # itself crashed taking the minimum of none
+    from fem import MeshError, read_msh
+    lines = mesh_text.decode().splitlines()
+    k = lines.index("$Nodes") + 1
+    lines[k] = " ".join(["-1"] + lines[k].split()[1:])
+    path = tmp_path / "no-nodes.msh"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(MeshError, match="no-nodes.msh"):
+        read_msh(path)
+
+
 # ----------------------------------------------------------------- the stress-points reader
 CSV = "x,y,sxx,syy,sxy\n" + "\n".join(f"{x},{y},{-1e6 - y},{-2e6},{0.0}" for x in range(4) for y in range(4)) + "\n"
 
