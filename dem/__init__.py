@@ -6,7 +6,7 @@ references; :mod:`dem.stress` turns contact forces into micro and RVE-averaged
 stresses.
 """
 from .assembly import BONDED, BROKEN, CONTACT, Assembly
-from .bonds import bond, coordination_number
+from .neighbours import bond, coordination_number
 from .law import ContactLaw, Damping
 from .solver import ExplicitSolver, History, InstabilityError, TimeStepError
 from .timestep import stable_time_step

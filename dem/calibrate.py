@@ -46,7 +46,7 @@ from scipy.optimize import brentq
 
 from . import stress
 from .assembly import Assembly
-from .bonds import bond
+from .neighbours import bond
 from geometry import polygon_area
 
 from .geometry import circle_polygon_area

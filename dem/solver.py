@@ -14,6 +14,7 @@ import numpy as np
 from . import kernels, stress
 from .assembly import BONDED, CONTACT
 from .law import ContactLaw, Damping
+from .masters import run_coupled_steps
 from .neighbours import pairs_within_gap
 from .timestep import damping_factors, sqrt_reduced_mass, stable_time_step
 
@@ -82,10 +83,14 @@ class ExplicitSolver:
         velocities ``v``, an earlier run's end): the first step adds the
         tangential increment of that move to the shear springs. False (a
         given state, at rest): it adds none.
+    masters : dem.masters.Masters, optional
+        Master nodes driving slave particles (a linear elastic body around
+        the assembly, condensed onto them): the slaves become kinematic,
+        following the masters; the stable limit is the coupled system's.
     """
 
     def __init__(self, assembly, law, damping=None, dt=None, dt_safety=0.5,
-                 allow_unstable=False, skin=None, moved=False):
+                 allow_unstable=False, skin=None, moved=False, masters=None):
         if not isinstance(law, ContactLaw):
             raise ValueError("law: expected a dem.ContactLaw")
         damping = Damping() if damping is None else damping
@@ -93,6 +98,11 @@ class ExplicitSolver:
             raise ValueError("damping: expected a dem.Damping")
         assembly.validate()
         self.a = assembly
+        self.masters = masters
+        if masters is not None:
+            masters.validate(assembly.n)
+            assembly.kinematic[masters.slaves] = True
+            assembly.v_prescribed[masters.slaves] = masters.to_slaves(masters.v)
         self.law = law
         self.damping = damping
         self.skin = 0.5 * float(assembly.r.min()) if skin is None else float(skin)
@@ -104,7 +114,7 @@ class ExplicitSolver:
         self.moved = bool(moved)
         self.history = History()
         self._rebuild()
-        self.dt_stable = stable_time_step(assembly, law, damping)
+        self.dt_stable = stable_time_step(assembly, law, damping, masters=masters)
         if dt is None:
             if not (0 < dt_safety and math.isfinite(dt_safety)):
                 raise ValueError(f"dt_safety: expected a positive fraction of the stable limit, got {dt_safety!r}")
@@ -207,14 +217,19 @@ class ExplicitSolver:
             self._e_prev = self.energies()
         while done < steps:
             chunk = min(steps - done, CHECK_EVERY, next_monitor)
-            n_done = kernels.run_steps(
-                chunk, a.x, a.v, a.omega, a.theta, a.r, a.mass, a.inertia, a.pi, a.pj,
-                a.g0, a.ut, a.state, self.sm, self.cfn, self.cft, law.kn, law.kt, law.friction,
-                law.tensile_strength, law.shear_strength, self.dt, self.fpair, self.ptr,
-                self.ent, a.f_ext, a.t_ext, gx, gy, a.kinematic, a.v_prescribed, a.rot_fixed,
-                self.damping.alpha_t, self.damping.alpha_r, a.force, a.torque, a.reaction,
-                a.reaction_moment, self.x_ref, half_skin2, self.moved,
-                bool(np.any(a.f_ext) or np.any(a.t_ext)))
+            args = (chunk, a.x, a.v, a.omega, a.theta, a.r, a.mass, a.inertia, a.pi, a.pj,
+                    a.g0, a.ut, a.state, self.sm, self.cfn, self.cft, law.kn, law.kt, law.friction,
+                    law.tensile_strength, law.shear_strength, self.dt, self.fpair, self.ptr,
+                    self.ent, a.f_ext, a.t_ext, gx, gy, a.kinematic, a.v_prescribed, a.rot_fixed,
+                    self.damping.alpha_t, self.damping.alpha_r, a.force, a.torque, a.reaction,
+                    a.reaction_moment, self.x_ref, half_skin2, self.moved,
+                    bool(np.any(a.f_ext) or np.any(a.t_ext)))
+            if self.masters is None:
+                n_done = kernels.run_steps(*args)
+            else:
+                mm = self.masters
+                n_done = run_coupled_steps(*args, mm.slaves, mm.nodes, mm.weights, mm.stiffness, mm.force0,
+                                           mm.mass, mm.fixed, mm.u, mm.v, mm.force)
             done += n_done
             self.steps += n_done
             self.moved = self.moved or n_done > 0
@@ -244,9 +259,11 @@ class ExplicitSolver:
         """
         a = self.a
         a.validate()
+        if self.masters is not None:
+            self.masters.validate(a.n)
         if any(x is not y for x, y in zip(self._pairs_built, (a.pi, a.pj, a.g0, a.ut, a.state))):
             self._rebuild()
-            self.dt_stable = stable_time_step(a, self.law, self.damping)
+            self.dt_stable = stable_time_step(a, self.law, self.damping, masters=self.masters)
             self._check_dt()
 
     def _check_stability(self):
@@ -278,6 +295,11 @@ class ExplicitSolver:
         particle and where it last was); with how far the fault has spread.
         """
         a = self.a
+        if self.masters is not None:
+            bad = ~np.isfinite(np.column_stack([self.masters.u, self.masters.v])).all(axis=1)
+            if bad.any():
+                return (f"non-finite displacement or velocity of master node {int(np.flatnonzero(bad)[0])}; "
+                        f"{int(bad.sum())} of {len(bad)} masters non-finite")
         bad = ~np.isfinite(a.ut)
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
@@ -308,28 +330,38 @@ class ExplicitSolver:
 
     # --------------------------------------------------------------- monitors
     def energies(self):
-        """Kinetic and elastic (spring) energy [J per metre of thickness]."""
+        """Kinetic and elastic (spring) energy [J per metre of thickness], the masters' included."""
         a = self.a
         ke = 0.5 * float(np.sum(a.mass * np.einsum("ij,ij->i", a.v, a.v)) +
                          np.sum(a.inertia * a.omega ** 2))
+        pe = 0.0
+        if self.masters is not None:
+            mk, mp = self.masters.energies()
+            ke, pe = ke + mk, mp
         if a.n_pairs == 0:
-            return ke, 0.0
+            return ke, pe
         un = a.normal_displacement()
         eng = (a.state == BONDED) | (un < 0)
-        pe = 0.5 * float(np.sum(np.where(eng, self.law.kn * un ** 2 + self.law.kt * a.ut ** 2, 0.0)))
+        pe += 0.5 * float(np.sum(np.where(eng, self.law.kn * un ** 2 + self.law.kt * a.ut ** 2, 0.0)))
         return ke, pe
 
     def unbalanced_ratio(self):
         """Mean unbalanced force of free particles over the mean pair force.
 
         Uses the resultant forces of the last step (contacts, external and body
-        forces, before damping). Zero when there is no free particle.
+        forces, before damping). Masters count as free bodies (their
+        resultant: the slaves' forces and the body's). Zero when there is no
+        free particle.
         """
         a = self.a
         free = ~a.kinematic
         if not np.any(free):
             return 0.0
-        unb = np.mean(np.hypot(a.force[free, 0], a.force[free, 1]))
+        unb = np.hypot(a.force[free, 0], a.force[free, 1])
+        if self.masters is not None:
+            fm = np.where(self.masters.fixed, 0.0, self.masters.force)
+            unb = np.concatenate([unb, np.hypot(fm[:, 0], fm[:, 1])])
+        unb = np.mean(unb)
         fp = np.hypot(self.fpair[:, 0], self.fpair[:, 1])
         fp = fp[fp > 0]
         if len(fp) == 0:

@@ -54,17 +54,53 @@ def damping_coefficients(assembly, law, damping, pi=None, pj=None):
     return fn * sm, ft * sm
 
 
-def _scaled_matrices(assembly, law, damping):
+def _scaled_matrices(assembly, law, damping, masters=None):
     a = assembly
     eng = engaged_pairs(a)
     pi, pj = a.pi[eng], a.pj[eng]
-    if len(pi) == 0:
+    if len(pi) == 0 and masters is None:
         return None, None
     k = assemble(a.x, a.r, pi, pj, law.kn, law.kt)
     cn, ct = damping_coefficients(a, law, damping, pi, pj)
     c = assemble(a.x, a.r, pi, pj, cn, ct)
-    s = sp.diags(1.0 / np.sqrt(mass_vector(a)))
+    mass = mass_vector(a)
+    if masters is not None:
+        p, mass = master_reduction(a.n, masters, mass)
+        k = p.T @ k @ p
+        c = p.T @ c @ p
+        n_own = k.shape[0] - 2 * masters.k
+        k = k + sp.block_diag([sp.csr_matrix((n_own, n_own)), sp.csr_matrix(masters.stiffness)])
+    s = sp.diags(1.0 / np.sqrt(mass))
     return (s @ k @ s).tocsr(), (s @ c @ s).tocsr()
+
+
+def master_reduction(n, masters, mass):
+    """The DOF map of a network whose slaves follow masters (:class:`dem.masters.Masters`).
+
+    The slaves' translations are replaced by the masters' (``u_p = W u``);
+    every other particle DOF (slave rotations included: taking them free only
+    raises the limit's eigenvalues) stays.
+
+    Returns
+    -------
+    p : (3n, d) sparse
+        Particle DOFs from the reduced DOFs (the particles' own, then 2 per master).
+    mass : (d,) float
+        The reduced DOFs' masses (the masters' lumped mass).
+    """
+    slave_dofs = np.concatenate([3 * masters.slaves, 3 * masters.slaves + 1])
+    own = np.setdiff1d(np.arange(3 * n), slave_dofs)
+    rows = [own]
+    cols = [np.arange(len(own))]
+    vals = [np.ones(len(own))]
+    for c in range(masters.weights.shape[1]):
+        for d in (0, 1):
+            rows.append(3 * masters.slaves + d)
+            cols.append(len(own) + 2 * masters.nodes[:, c] + d)
+            vals.append(masters.weights[:, c])
+    p = sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                      shape=(3 * n, len(own) + 2 * masters.k))
+    return p, np.concatenate([mass[own], np.repeat(masters.mass, 2)])
 
 
 def _top_eigenpair(m, v0=None):
@@ -103,7 +139,7 @@ def _gershgorin(m):
     return float(np.max(abs(m).sum(axis=1))) if m.nnz else 0.0
 
 
-def stable_time_step(assembly, law, damping, iterations=8, rtol=1e-5):
+def stable_time_step(assembly, law, damping, iterations=8, rtol=1e-5, masters=None):
     """The stable limit dt_crit [s] of the whole network (see module docstring).
 
     Parameters
@@ -111,13 +147,16 @@ def stable_time_step(assembly, law, damping, iterations=8, rtol=1e-5):
     assembly : Assembly
     law : ContactLaw
     damping : Damping
+    masters : dem.masters.Masters, optional
+        Master nodes driving slave particles: the limit of the coupled
+        system (the masters' stiffness and mass in the matrices).
     iterations : int
         Largest number of fixed-point iterations.
     rtol : float
         Relative change of dt at which the iteration stops.
     """
     f = 1.0 + max(damping.alpha_t, damping.alpha_r)
-    k, c = _scaled_matrices(assembly, law, damping)
+    k, c = _scaled_matrices(assembly, law, damping, masters)
     if k is None:
         w2 = _no_pair_bound(assembly, law)
         return _solve_quadratic(f * w2 / 4.0, f * damping.xi_n * np.sqrt(w2))
