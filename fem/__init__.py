@@ -10,7 +10,7 @@ from .farfield import FarField, trace_shapes
 from .locate import OutsideMeshError
 from .mesh import FEMesh, MeshError, read_msh, write_msh
 from .points import PointStress
-from .tunnel import tunnel_mesh
+from .tunnel import tunnel_mesh, tunnel_outline
 
 __all__ = ["FarField", "FEMesh", "MeshError", "OutsideMeshError", "PointStress", "read_msh", "tunnel_mesh",
-           "trace_shapes", "write_msh"]
+           "trace_shapes", "tunnel_outline", "write_msh"]

@@ -107,7 +107,7 @@ def vector_basis(m, order, elements=None):
     return Basis(m, elem, intorder=2 * order, elements=elements)
 
 
-def _stiffness(basis, E, nu):
+def stiffness_matrix(basis, E, nu):
     """The plane-strain stiffness matrix ∫ eps(v) : C : eps(u) dA."""
     lam, mu = lame(E, nu)
 
@@ -168,7 +168,7 @@ def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, or
     m = skfem_mesh(mesh)
     basis = vector_basis(m, order, elements)
     elem = basis.elem
-    K = _stiffness(basis, E, nu)
+    K = stiffness_matrix(basis, E, nu)
     f = _weight(basis, body)
     for name, s in traction.items():
         fb = FacetBasis(m, elem, facets=facets_of_edges(m, mesh.lines[name]), intorder=2 * order)
@@ -191,7 +191,7 @@ def solve_elastic(mesh, E, nu, *, body=(0.0, 0.0), fixed=None, traction=None, or
     D = np.unique(np.concatenate(dofs)) if dofs else np.zeros(0, np.int64)
     held = np.zeros(0, np.int64)
     if elements is None:
-        _refuse_unsupported(mesh, m, basis, D)
+        refuse_unsupported(mesh, m, basis, D)
         floating = []
     else:
         unused = np.flatnonzero(np.asarray(abs(K).sum(axis=1)).ravel() == 0.0)
@@ -259,17 +259,31 @@ def edge_parts(m, elements=None):
     return sorted(parts, key=len, reverse=True)
 
 
-def _refuse_unsupported(mesh, m, basis, fixed):
+def refuse_unsupported(mesh, m, basis, fixed, elements=None,
+                       why="so the gravity solve would leave them free to move"):
     """MeshError naming the triangles of any part that the fixed DOFs do not hold against rigid motion.
 
     A part joined to the rest by a node alone, or by nothing, would make the
     stiffness singular: its displacement is then any rigid motion.
+
+    Parameters
+    ----------
+    mesh : fem.mesh.FEMesh
+    m : skfem.MeshTri
+    basis : skfem.Basis
+        The vector basis whose DOFs ``fixed`` indexes.
+    fixed : (d,) int
+        Held DOFs.
+    elements : (k,) int, optional
+        Only the parts of these triangles (default all).
+    why : str
+        The end of the message: what the unheld part would do.
     """
     from .mesh import MeshError
 
     is_fixed = np.zeros(basis.N, bool)
     is_fixed[fixed] = True
-    for part in edge_parts(m):
+    for part in edge_parts(m, elements):
         nodes = np.unique(m.t[:, part])
         xy = m.p[:, nodes] - m.p[:, nodes].mean(axis=1, keepdims=True)
         rows = []
@@ -287,8 +301,8 @@ def _refuse_unsupported(mesh, m, basis, fixed):
             shown = ", ".join(str(int(e) + 1) for e in part[:5]) + (" ..." if len(part) > 5 else "")
             raise MeshError(f"{mesh.source}: {len(part)} triangle(s) of group {', '.join(groups) or '(none)'} "
                             f"(number {shown}, counting the file's triangles from 1) are not held by the supports: "
-                            "they share no edge with the supported mesh (joined by a node or by nothing), so the "
-                            "gravity solve would leave them free to move; remove them or mesh them into the model")
+                            f"they share no edge with the supported mesh (joined by a node or by nothing), {why}; "
+                            "remove them or mesh them into the model")
 
 
 def _hold_floating(basis, elements, fixed):
@@ -352,7 +366,7 @@ def boundary_flux(m, order, elements, E, nu, body, u=None, stress=None):
     basis = vector_basis(m, order, elements)
     f_body = _weight(basis, body)
     if u is not None:
-        return basis, _stiffness(basis, E, nu) @ u - f_body
+        return basis, stiffness_matrix(basis, E, nu) @ u - f_body
 
     @LinearForm
     def work(v, w):

@@ -435,7 +435,8 @@ class FarField:
         out = np.empty((len(ids), 2), np.int64)
         corner = ids < nv
         out[corner] = b.nodal_dofs[:, ids[corner]].T
-        out[~corner] = b.facet_dofs[:, ids[~corner] - nv].T
+        if not np.all(corner):                      # mid-side nodes (P2; a P1 basis has no facet DOFs)
+            out[~corner] = b.facet_dofs[:, ids[~corner] - nv].T
         return out
 
     def basis(self):
@@ -496,18 +497,20 @@ class FarField:
             np.add.at(wsum, self.mesh.t[:, k], area)
         return acc / wsum[:, None]
 
-    def write_vtu(self, path, extra=None):
+    def write_vtu(self, path, extra=None, displacement=None, stress=None, gauss=True):
         """Write ``path`` (.vtu) for ParaView, and the Gauss points beside it as ``<stem>_gauss.vtu``.
 
         Point data: ``displacement`` (3-vector, zeros for an assigned stress)
         [m] and ``stress`` (nodal projection, 3x3 tensor, components ``XX``
-        ... ``ZZ``, ``ZZ`` the plane-strain ``nu (sxx + syy)``) [Pa], and any
+        ... ``ZZ``, ``ZZ`` the plane-strain ``nu (sxx + syy)``) [Pa] -- the
+        virgin state's, or the given ``displacement`` (n_vertices, 2) and
+        ``stress`` (n_vertices, 3) of a later one -- and any
         ``extra`` ``{name: ((n_vertices, k) values, unit)}``; cell data:
         ``group`` (index into the field data ``groups``, -1 for none) and
-        ``element_stress`` (element centroid). The
+        ``element_stress`` (element centroid; with ``stress``, its corners' mean). The
         Gauss-point file has ``stress`` and ``weight`` [m^2] at each
-        quadrature point. Units are in the field data ``units``. Each file is
-        written under a temporary name and renamed.
+        quadrature point (``gauss=False``: not written). Units are in the field
+        data ``units``. Each file is written under a temporary name and renamed.
         """
         import pyvista as pv
 
@@ -521,9 +524,13 @@ class FarField:
             if self.has_displacement:
                 disp[:, :2] = self.solution.displacement_at_nodes()
             centre = self.solution.corner_stress.mean(axis=1)
+        if displacement is not None:
+            disp[:, :2] = displacement
+        if stress is not None:
+            centre = np.asarray(stress, float)[self.mesh.t].mean(axis=1)
         grid = pv.UnstructuredGrid({pv.CellType.TRIANGLE: self.mesh.t.astype(np.int64)}, pts)
         put(grid.point_data, "displacement", disp)
-        put(grid.point_data, "stress", tensor9(self.nodal_stress(), self.nu))
+        put(grid.point_data, "stress", tensor9(self.nodal_stress() if stress is None else stress, self.nu))
         grid.cell_data["group"] = self.mesh.group_of_element().astype(np.int32)
         put(grid.cell_data, "element_stress", tensor9(centre, self.nu))
         grid.field_data["groups"] = np.array(list(self.mesh.surfaces))
@@ -531,6 +538,8 @@ class FarField:
             put(grid.point_data, name, values[0])
         save(grid, path, {"displacement": "m", "stress": "Pa", "element_stress": "Pa", "group": "-",
                           **{name: unit for name, (_, unit) in (extra or {}).items()}})
+        if not gauss:
+            return path
         xy, w, st = self.gauss_points()
         cloud = pv.PolyData(np.column_stack([xy, np.zeros(len(w))])).cast_to_unstructured_grid()
         put(cloud.point_data, "stress", tensor9(st, self.nu))

@@ -128,6 +128,43 @@ def tunnel_mesh(path, *, width=60.0, height=60.0, depth=30.0, shape="circle", ra
     return path
 
 
+def tunnel_outline(table, spacing=None):
+    """The tunnel opening of a :func:`tunnel_mesh` parameter set as a polygon (arcs as fine polylines).
+
+    Parameters
+    ----------
+    table : dict
+        :func:`tunnel_mesh`'s keyword arguments (the scene's ``[farfield.tunnel]``);
+        those left out take its defaults. Only the tunnel's own (``shape``,
+        ``radius``, ``wall_height``, ``depth``, ``surface_y``) shape the outline.
+    spacing : float, optional
+        Largest chord of an arc [m]; default ``radius / 64``.
+
+    Returns
+    -------
+    (m, 2) ndarray
+        Vertices [m], counter-clockwise, the last not repeating the first.
+    """
+    import inspect
+
+    defaults = {k: v.default for k, v in inspect.signature(tunnel_mesh).parameters.items() if k != "path"}
+    p = _validated(**{**defaults, **table})
+    r, yc = p["radius"], p["yc"]
+    h = r / 64.0 if spacing is None else float(spacing)
+    if not (h > 0 and math.isfinite(h)):
+        raise ValueError(f"spacing: expected a positive length in metres, got {spacing!r}")
+
+    def arc(a0, a1, closed):
+        k = max(2, int(math.ceil(abs(a1 - a0) * r / h)))
+        t = np.linspace(a0, a1, k + (0 if closed else 1), endpoint=not closed)
+        return np.column_stack([r * np.cos(t), yc + r * np.sin(t)])
+
+    if p["shape"] == "circle":
+        return arc(0.0, 2.0 * math.pi, closed=True)
+    w = p["wall_height"]
+    return np.vstack([arc(0.0, math.pi, closed=False), [[-r, yc - w], [r, yc - w]]])
+
+
 # --------------------------------------------------------------------------- validation
 
 def _check_path(path):
