@@ -4,7 +4,9 @@
 a scene and returns a ``RunResult`` (``.report``, ``.state``); ``load_state``
 reads an installed state back from an output folder (an ``InstalledState``:
 ``.assembly``, ``.law``, ``.damping``, ``.handover``, ``.solver()``);
-``handover`` builds, writes and loads the interface to the far field.
+``handover`` builds, writes and loads the interface to the far field;
+``excavate_scene`` (the Python API of ``insitu excavate``) excavates the
+scene's opening in stages and returns an ``ExcavationResult``.
 
 The names are imported on first use, so that ``insitu`` starts (and answers a
 Ctrl-C) before numpy, numba and scikit-fem are loaded.
@@ -15,7 +17,8 @@ __version__ = "0.2.0"
 
 _LAZY = {"run_scene": ("commands.run", "run_scene"), "RunResult": ("commands.run", "RunResult"),
          "load_state": ("physics.state", "load"), "InstalledState": ("physics.state", "InstalledState"),
-         "handover": ("physics.handover", None)}
+         "handover": ("physics.handover", None), "excavate_scene": ("commands.excavate", "excavate_scene"),
+         "ExcavationResult": ("commands.excavate", "ExcavationResult")}
 
 __all__ = ["__version__", *_LAZY]
 

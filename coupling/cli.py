@@ -92,6 +92,17 @@ def _run(args):
     return exit_status(report)
 
 
+def _excavate(args):
+    from .commands.excavate import default_out, excavate_scene, exit_status
+    from .report.summary import print_excavation
+
+    scene = _load(args.scene)
+    out = Path(args.out) if args.out else default_out(scene)
+    report = excavate_scene(scene, out=out, start=args.start, progress=True).report
+    print_excavation(report, out)
+    return exit_status(report)
+
+
 def _check(args):
     from .commands.check import check_scene
     from .report.summary import format_check
@@ -147,6 +158,13 @@ def build_parser():
     r.add_argument("scene", help="scene file (TOML)")
     r.add_argument("--out", default=None, help="output folder (default out/<scene name>)")
     r.set_defaults(func=_run)
+    x = sub.add_parser("excavate", help="excavate the scene's opening in stages from its installed state, the zone "
+                                        "coupled to the elastic far field ([excavation] table)")
+    x.add_argument("scene", help="scene file (TOML)")
+    x.add_argument("--from", dest="start", default=None,
+                   help="an `insitu run` output folder of the same scene to continue (default: install first)")
+    x.add_argument("--out", default=None, help="output folder (default out/<scene name>-excavation)")
+    x.set_defaults(func=_excavate)
     c = sub.add_parser("check", help="validate a scene and print what a run would model (particles, time step, "
                                      "steps, memory, time) without running it")
     c.add_argument("scene", help="scene file (TOML)")
@@ -176,7 +194,7 @@ def build_parser():
     q.add_argument("folder", help="the export folder LAMMPS ran in")
     q.set_defaults(func=_compare)
     b = sub.add_parser("bench", help="run a benchmark, print one JSON object a line")
-    b.add_argument("name", help="benchmark: dem | packing | tradeoff | stability")
+    b.add_argument("name", help="benchmark: dem | coupling | packing | tradeoff | stability")
     b.add_argument("--sizes", default=None,
                    help="particle counts, comma-separated (dem: 4000,16000,64000,256000; "
                         "packing: 10000,100000,1000000)")

@@ -35,13 +35,15 @@ def silent(label):
 
 @dataclass(frozen=True)
 class Snapshot:
-    """One particle state for ParaView: its name, positions [m], velocities [m/s], stresses (n, 3) [Pa]."""
+    """One particle state for ParaView: its name, positions [m], velocities [m/s], stresses (n, 3) [Pa],
+    and a displacement [m] (an excavation's since the installed state)."""
 
     stage: str
     x: np.ndarray
     velocity: np.ndarray = None
     micro: np.ndarray = None
     averaged: np.ndarray = None
+    displacement: np.ndarray = None
 
 
 @dataclass

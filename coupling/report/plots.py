@@ -245,3 +245,33 @@ def relations(table, path, reference=True):
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def ground_reaction(path, lambdas, convergence, p0, title):
+    """The ground reaction curves: support pressure λ p0 [MPa] against the wall's convergence [mm].
+
+    Parameters
+    ----------
+    lambdas : (s,) float
+        Support fraction of each stage (1, the installed state, is added).
+    convergence : dict of str -> (s,) float
+        Inward wall displacement per probe and stage [m].
+    p0 : dict of str -> float
+        The virgin normal traction on the wall at each probe [Pa].
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    lam = np.concatenate([[1.0], np.asarray(lambdas, float)])
+    for name, style in (("crown", "o-"), ("invert", "v-"), ("left", "s--"), ("right", "d--")):
+        if name not in convergence:
+            continue
+        u = np.concatenate([[0.0], np.asarray(convergence[name], float)]) * 1e3
+        ax.plot(u, lam * p0[name] / 1e6, style, label=f"{name} (p0 = {p0[name] / 1e6:.3g} MPa)")
+    ax.axvline(0.0, color="0.6", lw=0.8)
+    ax.set_xlabel("wall convergence, inward [mm]")
+    ax.set_ylabel("support pressure λ p0 [MPa]")
+    ax.set_title(title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -102,3 +102,29 @@ def table1(stats, name):
     width = max(len(a) for a, _ in rows)
     lines = [f"{'Description':<{width}}  {name}"] + [f"{a:<{width}}  {b}" for a, b in rows]
     return "\n".join(lines)
+
+
+def print_excavation(report, out, stream=None):
+    """The terminal summary of ``insitu excavate``: the wall, each stage, the verdict."""
+    stream = stream or sys.stdout
+    w = report["wall"]
+    p = print
+    p(f"{report['name']}: {report['n_removed']} particles excavated, {report['n_particles']} remain; wall of "
+      f"{w['n_discs']} discs, effective radius {w['effective_radius']:.4g} m (outline {w['outline_radius']:.4g} m)",
+      file=stream)
+    c = report["coupling"]
+    p(f"boundary {report['boundary']}" + (f": {c['n_interface_nodes']} FE nodes drive {c['n_slaves']} particles"
+                                          if c else "") + f"; dt {report['dt']:.3g} s "
+      f"({report['dt'] / report['dt_stable']:.2f} of the coupled limit)", file=stream)
+    p("stage  lambda   steps   ratio     broken  crown mm  invert mm  left mm  right mm  interface resultant",
+      file=stream)
+    for k, s in enumerate(report["stages"]):
+        cv, fb = s["convergence"], s["force_balance_error"]
+        p(f"{k + 1:5d}  {s['lambda']:6.3g}  {s['steps']:6d}  {s['unbalanced_ratio']:.2e}  {s['n_broken']:6d}  "
+          f"{cv['crown'] * 1e3:8.4f}  {cv['invert'] * 1e3:9.4f}  {cv['left'] * 1e3:7.4f}  {cv['right'] * 1e3:8.4f}"
+          f"  {'-' if fb is None else format(fb['resultant'], '.2e')}", file=stream)
+    for warning in report["warnings"]:
+        p(f"warning: {warning}", file=stream)
+    verdict = "done" if report["converged"] else f"NOT converged: {report['reason']}"
+    p(f"{verdict}; {report['timing']['total_s']:.1f} s; wrote {out}", file=stream)
+    p(_files_line(report["files"]), file=stream)

@@ -26,31 +26,37 @@ def _save(dataset, path, arrays):
     return save(dataset, path, {k: u for k, (_, u) in arrays.items()})
 
 
-def particles(path, x, r, *, velocity=None, micro=None, averaged=None, boundary=None, stage="", nu=None):
+def particles(path, x, r, *, velocity=None, micro=None, averaged=None, boundary=None, stage="", nu=None,
+              ids=None, displacement=None):
     """One particle state as ``.vtp``: ``id``, ``radius``, ``velocity``, ``micro_stress``,
     ``averaged_stress`` (3x3; with ``nu``, ZZ is the plane-strain ``nu (sxx + syy)`` of the rock mass),
-    ``boundary`` (1 for supported particles)."""
+    ``boundary`` (1 for supported particles), and ``displacement`` [m] when given. ``ids``: the
+    particles' ids (default 0 .. n-1; an excavation keeps the installed state's)."""
     import pyvista as pv
 
     n = len(r)
     poly = pv.PolyData(vector3(x))
-    arrays = {"id": (np.arange(n, dtype=np.int64), "-"), "radius": (np.asarray(r, float), "m"),
+    arrays = {"id": (np.arange(n, dtype=np.int64) if ids is None else np.asarray(ids, np.int64), "-"),
+              "radius": (np.asarray(r, float), "m"),
               "velocity": (vector3(np.zeros((n, 2)) if velocity is None else velocity), "m/s"),
               "micro_stress": (tensor9(np.zeros((n, 3)) if micro is None else micro, nu), "Pa"),
               "averaged_stress": (tensor9(np.zeros((n, 3)) if averaged is None else averaged, nu), "Pa"),
               "boundary": (np.zeros(n, np.int8) if boundary is None else np.asarray(boundary, np.int8), "-")}
+    if displacement is not None:
+        arrays["displacement"] = (vector3(displacement), "m")
     _attach(poly.point_data, arrays)
     poly.field_data["stage"] = np.array([stage])
     return _save(poly, path, arrays)
 
 
-def particle_series(folder, snapshots, r, boundary, name="particles", nu=None):
+def particle_series(folder, snapshots, r, boundary, name="particles", nu=None, ids=None):
     """``name.pvd`` and one ``name_NNN.vtp`` per snapshot (:class:`coupling.physics.installation.Snapshot`).
 
     The timestep is the snapshot's index; its ``stage`` (e.g. ``run 2 relaxed``)
     is in each file's field data and in the ``.pvd`` as the dataset's ``name``.
     The last snapshot is the final state. ``r`` and ``boundary`` are the
-    particles' radii and held flags, the same in every snapshot.
+    particles' radii and held flags, the same in every snapshot; ``ids`` their ids. A snapshot
+    with a ``displacement`` adds that point array.
     """
     folder = Path(folder)
     root = ET.Element("VTKFile", type="Collection", version="0.1")
@@ -58,7 +64,8 @@ def particle_series(folder, snapshots, r, boundary, name="particles", nu=None):
     for k, snap in enumerate(snapshots):
         fname = f"{name}_{k:03d}.vtp"
         particles(folder / fname, snap.x, r, velocity=snap.velocity, micro=snap.micro, averaged=snap.averaged,
-                  boundary=boundary, stage=snap.stage, nu=nu)
+                  boundary=boundary, stage=snap.stage, nu=nu, ids=ids,
+                  displacement=snap.displacement)
         ET.SubElement(coll, "DataSet", timestep=str(k), group="", part="0", file=fname, name=snap.stage)
     path = folder / f"{name}.pvd"
     tmp = folder / f"{name}.pvd.part"
@@ -77,16 +84,21 @@ def packing(path, x, r):
     return _save(poly, path, arrays)
 
 
+#: bonds.vtp's cell array ``state`` of each kind of pair
+BOND_STATES = {"bonded": 0, "broken": 1, "contact": 2}
+
+
 def bonds(path, x, pi, pj, force, state):
     """Bonds and contacts as lines between particle centres (final state).
 
     Cell arrays: ``force`` (on i from j, 3-vector) [N/m], ``normal_force``
     (tension positive) and ``tangential_force`` (along rot90 of the normal
-    from i to j) [N/m], ``broken`` (1 for a broken bond).
+    from i to j) [N/m], ``state`` (:data:`BOND_STATES`: 0 bonded, 1 broken
+    bond, 2 a contact that was never bonded), ``broken`` (1 for a broken bond).
     """
     import pyvista as pv
 
-    from dem.assembly import BROKEN
+    from dem.assembly import BONDED, BROKEN
 
     pi, pj = np.asarray(pi, np.int64), np.asarray(pj, np.int64)
     lines = np.column_stack([np.full(len(pi), 2), pi, pj]).ravel()
@@ -97,6 +109,9 @@ def bonds(path, x, pi, pj, force, state):
     f = np.asarray(force, float)
     arrays = {"force": (vector3(f), "N/m"), "normal_force": (np.einsum("ij,ij->i", f, n), "N/m"),
               "tangential_force": (np.einsum("ij,ij->i", f, t), "N/m"),
+              "state": (np.where(np.asarray(state) == BONDED, BOND_STATES["bonded"],
+                                 np.where(np.asarray(state) == BROKEN, BOND_STATES["broken"],
+                                          BOND_STATES["contact"])).astype(np.int8), "-"),
               "broken": ((np.asarray(state) == BROKEN).astype(np.int8), "-")}
     _attach(poly.cell_data, arrays)
     return _save(poly, path, arrays)

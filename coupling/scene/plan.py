@@ -18,6 +18,7 @@ from dem.resources import available_memory, size_text
 from fem.elasticity import strain_from_stress
 from geometry import domain_area, prepare_loops
 
+from ..excavation.opening import check_opening, opening_of
 from ..physics import strategies
 from ..physics.dem_setup import contact_law
 from ..physics.inverse import displacement_map, free_loops
@@ -53,6 +54,9 @@ class Plan:
         What the run needs at its peak and what the machine has [bytes].
     kn, kt_kn : float
         The first contact parameters [Pa, -], and ``contact_source`` where they come from.
+    opening : (m, 2) array or None
+        The excavation's opening (``[excavation] outline``) [m], when the
+        scene has one; ``opening_why`` says why there is none.
     """
 
     scene: dict
@@ -68,6 +72,8 @@ class Plan:
     kt_kn: float
     contact_source: str
     warnings: list = field(default_factory=list)
+    opening: np.ndarray = None
+    opening_why: str = ""
 
 
 def plan_scene(source, available=None, strategy=None, farfield=None):
@@ -115,9 +121,20 @@ def plan_scene(source, available=None, strategy=None, farfield=None):
         raise
     except ValueError as e:
         raise SceneError(scene_names(str(e))) from None
+    opening, opening_why = _opening(scene, target)
     given = scene["contact"]["kn"] is not None and scene["contact"]["kt_kn"] is not None
     return Plan(scene, chosen.name, why, target, dmap, free, n, need, have, kn, kt_kn,
-                "scene" if given else "relations (first guess)")
+                "scene" if given else "relations (first guess)", opening=opening,
+                opening_why=opening_why)
+
+
+def _opening(scene, target):
+    """The excavation's opening, checked against the zone (or None and why)."""
+    opening, why = opening_of(scene)
+    if opening is None:
+        return None, why
+    check_opening(opening, target.loops, scene["particles"]["mean_radius"])
+    return opening, ""
 
 
 def integration_size(loops, r0):

@@ -108,6 +108,43 @@ def _weight(key, v):
     raise SceneError(f"{key}: expected \"auto\", true or false, got {show(v)}")
 
 
+def _outline(key, v):
+    if isinstance(v, str) and v == "tunnel":
+        return v
+    if isinstance(v, str):
+        raise SceneError(f"{key}: expected \"tunnel\" (the [farfield.tunnel] opening) or a polygon "
+                         f"[[x, y], ...] in metres, got {show(v)}")
+    return _polygon(key, v)
+
+
+#: most stages an excavation takes (each is a relaxation of its own)
+MAX_STAGES = 100
+#: most steps a stage may take (a typo of a few zeros more would run for days)
+MAX_STEPS = 10**9
+
+
+def _stages(key, v):
+    if isinstance(v, np.ndarray):
+        v = v.tolist()
+    if not isinstance(v, list) or not 1 <= len(v) <= MAX_STAGES:
+        raise SceneError(f"{key}: expected a list of 1 to {MAX_STAGES} support fractions λ in [0, 1], "
+                         f"got {show(v)}")
+    out = [_number(0.0, 1.0)(f"{key}[{i}]", x) for i, x in enumerate(v)]
+    rising = [i for i in range(1, len(out)) if out[i] > out[i - 1]]
+    if rising:
+        i = rising[0]
+        raise SceneError(f"{key}[{i}]: the support fraction may only fall from stage to stage (the opening is "
+                         f"unloaded), got {out[i - 1]:g} then {out[i]:g}")
+    return out
+
+
+def _steps(key, v):
+    v = _integer(1)(key, v)
+    if v > MAX_STEPS:
+        raise SceneError(f"{key}: expected at most {MAX_STEPS:g} steps per stage, got {v}")
+    return v
+
+
 def show(v):
     text = repr(v)
     return text if len(text) < 60 else text[:57] + "..."
@@ -218,6 +255,21 @@ SCHEMA = {
             '-', 'time step as a fraction of the stable limit; above 1 refused ...'),
         "allow_unstable": (_boolean, False,
             '-', '... unless this is true (stability studies)'),
+    },
+    "excavation": {
+        "outline": (_outline, "tunnel",
+            'm', '`insitu excavate`: the opening, `"tunnel"` (the `[farfield.tunnel]` outline, with `core = "dem"`) '
+             'or a polygon [[x, y], ...] inside the DEM zone; its core is the particles whose centres lie in it'),
+        "stages": (_stages, [0.75, 0.5, 0.25, 0.0],
+            '-', 'support fractions λ kept on the opening, one stage each, falling (β / convergence-confinement '
+             'method): 1 = the virgin traction, 0 = fully excavated'),
+        "boundary": (_choice("farfield", "fixed"), "farfield",
+            '-', '`farfield`: the zone coupled to the elastic far field through the hand-over (needs a far-field '
+             'mesh locating the zone); `fixed`: its boundary particles held where they were installed'),
+        "until_ratio": (_number(0.0, 1.0, lo_open=True, hi_open=True), 1e-4,
+            '-', 'quasi-static criterion of each stage (unbalanced-force ratio)'),
+        "max_steps": (_steps, 200000,
+            '-', 'steps per stage at most; a stage that does not reach `until_ratio` in them: exit 3'),
     },
     "output": {
         "vtk": (_boolean, True,

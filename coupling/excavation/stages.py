@@ -1,0 +1,253 @@
+"""The excavation in stages (the β, or convergence-confinement, method) from an installed state.
+
+1. The core -- the particles whose centres lie in the opening -- is taken
+   out. What its particles exerted on the rest (forces and moments, at rest)
+   acts on the wall particles from then on as external loads ``F_w``.
+2. For each support fraction λ of ``stages`` the wall carries ``λ F_w``, and
+   the zone relaxes (explicit, :class:`dem.ExplicitSolver`) until the
+   unbalanced-force ratio falls below ``until_ratio`` or ``max_steps`` have
+   run. λ = 1 is the installed state, in equilibrium as it is; λ = 0 the
+   fully excavated opening.
+3. The zone's boundary is coupled to the far field (``boundary =
+   "farfield"``: the hand-over's particles are slaves of the FE interface
+   nodes, which carry the rock's condensed stiffness, :mod:`.rock`) or held
+   where it was installed (``"fixed"``).
+
+Bonds break by the ``[contact]`` strengths (elastic-brittle) and go on as
+frictional contacts.
+"""
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import dem
+from dem import stress as dstress
+from dem.solver import pair_forces_at
+
+from ..physics.installation import silent
+from . import opening as openings
+from .rock import fixed_balance, force_balance, link
+
+#: steps between the monitors of a stage (the quasi-static check)
+MONITOR_EVERY = 50
+#: wall discs averaged at each probe
+PROBE_DISCS = 3
+
+
+@dataclass(frozen=True)
+class Settings:
+    """``[excavation]`` and the time-step keys of ``[install]``."""
+
+    stages: tuple
+    boundary: str
+    until_ratio: float
+    max_steps: int
+    dt_safety: float
+    allow_unstable: bool
+
+    @classmethod
+    def of(cls, scene):
+        """The settings of a validated scene."""
+        e, i = scene["excavation"], scene["install"]
+        return cls(tuple(e["stages"]), e["boundary"], e["until_ratio"], e["max_steps"], i["dt_safety"],
+                   i["allow_unstable"])
+
+
+@dataclass
+class Stage:
+    """One support fraction relaxed.
+
+    ``convergence`` maps the probes (crown, invert, left, right) to the wall's
+    inward displacement since the installed state [m]; ``n_broken`` counts
+    the bonds that broke in this stage, ``n_broken_total`` since the
+    installation; ``force_balance`` is the interface's (None without a far
+    field); ``x``, ``velocity``, ``micro``, ``averaged``, ``displacement`` the
+    particle state for ParaView.
+    """
+
+    lam: float
+    steps: int
+    unbalanced_ratio: float
+    quasi_static: bool
+    n_broken: int
+    n_broken_total: int
+    convergence: dict
+    force_balance: dict
+    seconds: float
+    x: np.ndarray = None
+    velocity: np.ndarray = None
+    micro: np.ndarray = None
+    averaged: np.ndarray = None
+    displacement: np.ndarray = None
+
+
+@dataclass
+class Excavation:
+    """The excavated zone.
+
+    Attributes
+    ----------
+    stages : list of Stage
+    assembly : dem.Assembly
+        The final state (the core's particles removed).
+    ids : (n,) int
+        Each remaining particle's index in the installed state.
+    x_installed : (n, 2) float
+        Their installed positions [m].
+    wall : (w,) int
+        The wall particles (those the core touched), in ``assembly``'s numbering.
+    n_core : int
+        Particles taken out.
+    wall_geometry : dict
+        :func:`coupling.excavation.opening.wall_geometry`.
+    probes : list of coupling.excavation.opening.Probe
+    rock : coupling.excavation.rock.RockLink or None
+    solver : dem.ExplicitSolver
+    loops : list of (m, 2) arrays
+        The excavated zone: the zone's loops and the opening as a hole.
+    p0 : dict
+        The virgin normal traction on the wall at each probe [Pa, compression positive].
+    seconds : dict
+        ``setup``, ``stages`` [s].
+    """
+
+    stages: list
+    assembly: object
+    ids: np.ndarray
+    x_installed: np.ndarray
+    wall: np.ndarray
+    n_core: int
+    wall_geometry: dict
+    probes: list
+    rock: object
+    solver: object
+    loops: list
+    p0: dict
+    r_rve: float
+    seconds: dict = field(default_factory=dict)
+
+
+def core_forces(a, law, core):
+    """(n, 3) force [N/m] and moment [N m/m] the ``core`` particles exert on each other particle, at rest."""
+    pi, pj, _, f = pair_forces_at(a, law)
+    on_i = core[pj] & ~core[pi]
+    on_j = core[pi] & ~core[pj]
+    out = np.zeros((a.n, 3))
+    np.add.at(out, pi[on_i], f[on_i][:, [0, 1, 2]])
+    np.add.at(out, pj[on_j], np.column_stack([-f[on_j, 0], -f[on_j, 1], f[on_j, 3]]))
+    return out
+
+
+def excavate(state, opening, settings, farfield=None, bars=silent):
+    """Excavate ``opening`` from the installed ``state`` in the stages of ``settings``.
+
+    Parameters
+    ----------
+    state : coupling.physics.state.InstalledState
+        Left as it is (the excavation works on a copy).
+    opening : (m, 2) array
+        The outline, counter-clockwise [m].
+    settings : Settings
+    farfield : fem.FarField, optional
+        Needed for ``boundary = "farfield"`` (with the state's hand-over).
+    bars : callable
+        Progress bars, as :func:`coupling.physics.installation.install_scene`'s.
+
+    Returns
+    -------
+    Excavation
+
+    Raises
+    ------
+    ValueError
+        No particle in the opening, or the coupling without far field or hand-over.
+    dem.InstabilityError
+        A stage diverged.
+    """
+    t0 = time.perf_counter()
+    law, damping = state.law, state.damping
+    full = state.assembly.copy()
+    core = openings.inside(full.x, opening)
+    if not np.any(core):
+        raise ValueError("excavation.outline: no particle lies inside the opening")
+    f_wall_all = core_forces(full, law, core)
+    ids = np.flatnonzero(~core)
+    a = full.subset(~core)
+    f_wall = f_wall_all[ids]
+    wall = np.flatnonzero(np.any(f_wall != 0.0, axis=1))
+    new_id = np.full(full.n, -1, np.int64)
+    new_id[ids] = np.arange(len(ids))
+    held = a.kinematic.copy()
+    a.v_prescribed[held] = 0.0
+    rock, slaves, masters = None, None, None
+    if state.handover is not None:
+        slaves = new_id[state.handover.particle_ids]
+        if np.any(slaves < 0):
+            raise ValueError("excavation.outline: the opening takes particles of the zone's boundary")
+    if settings.boundary == "farfield":
+        if farfield is None or state.handover is None:
+            raise ValueError("excavation.boundary: 'farfield' needs the far-field mesh and the installed "
+                             "state's hand-over (a zone located by farfield.dem_group)")
+        bar = bars("couple")
+        rock = link(farfield, state.handover, a, law, damping, slaves)
+        masters = rock.masters
+        bar.done(f"{masters.k} FE nodes, {len(slaves)} particles")
+    solver = dem.ExplicitSolver(a, law, damping, dt_safety=settings.dt_safety,
+                                allow_unstable=settings.allow_unstable, moved=state.moved, masters=masters)
+    probes = openings.probes(opening)
+    x_installed = a.x.copy()
+    near = [wall[np.argsort(np.linalg.norm(a.x[wall] - p.point, axis=1))[:PROBE_DISCS]] for p in probes]
+    loops = [*state.loops, np.asarray(opening, float)[::-1]]
+    out = Excavation([], a, ids, x_installed, wall, int(core.sum()),
+                     openings.wall_geometry(a.x, a.r, wall, opening), probes, rock, solver, loops,
+                     _p0(state, full, core, probes), state.rve_radius)
+    f0, t0_ext = a.f_ext.copy(), a.t_ext.copy()
+    out.seconds["setup"] = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    for k, lam in enumerate(settings.stages):
+        bar = bars(f"stage {k + 1} λ={lam:g}")
+        a.f_ext[:] = f0 + lam * f_wall[:, :2]
+        a.t_ext[:] = t0_ext + lam * f_wall[:, 2]
+        out.stages.append(_stage(solver, lam, settings, near, probes, x_installed, rock, state, slaves, bar,
+                                 out))
+        s = out.stages[-1]
+        bar.done(f"{s.steps} steps, ratio {s.unbalanced_ratio:.2e}, {s.n_broken} bonds broke")
+    out.seconds["stages"] = time.perf_counter() - t1
+    return out
+
+
+def _stage(solver, lam, settings, near, probes, x_installed, rock, state, slaves, bar, out):
+    t = time.perf_counter()
+    a = solver.a
+    broken_before = int(np.count_nonzero(a.state == dem.BROKEN))
+    steps_before = solver.steps
+    reached = solver.run(settings.max_steps, monitor_every=MONITOR_EVERY, until_ratio=settings.until_ratio,
+                         progress=lambda k, n: bar.update(k / n))
+    ratio = solver.history.unbalanced_ratio[-1] if solver.history.unbalanced_ratio else solver.unbalanced_ratio()
+    d = a.x - x_installed
+    conv = {p.name: float(np.mean(d[ids] @ p.inward)) for p, ids in zip(probes, near)}
+    if rock is not None:
+        fb = force_balance(rock, a, solver.law)
+    elif state.handover is not None:
+        fb = fixed_balance(state.handover, a, slaves)
+    else:
+        fb = None
+    micro = dstress.voigt(solver.micro_stress(corrected=True))
+    averaged = dstress.rve_average(a.x, a.r, micro, out.loops, out.r_rve)
+    broken = int(np.count_nonzero(a.state == dem.BROKEN))
+    return Stage(float(lam), solver.steps - steps_before, float(ratio), bool(reached or ratio < settings.until_ratio),
+                 broken - broken_before, broken, conv, fb, time.perf_counter() - t, a.x.copy(), a.v.copy(), micro,
+                 averaged, d)
+
+
+def _p0(state, full, core, probes):
+    """The virgin normal traction on the wall at each probe [Pa, compression positive] (the particles' target)."""
+    out = {}
+    outside = np.flatnonzero(~core)
+    for p in probes:
+        k = outside[np.argmin(np.linalg.norm(full.x[outside] - p.point, axis=1))]
+        s = state.target[k]
+        n = p.inward
+        out[p.name] = float(-(s[0] * n[0] * n[0] + s[1] * n[1] * n[1] + 2 * s[2] * n[0] * n[1]))
+    return out
