@@ -1,6 +1,7 @@
 """``insitu bench NAME``: the benchmarks, each printing one JSON object a line.
 
-``dem`` (the explicit step), ``packing``, ``tradeoff`` (speed against accuracy
+``dem`` (the explicit step), ``coupling`` (the extra cost of master nodes
+driving the rim, as in the excavation's coupling to the far field), ``packing``, ``tradeoff`` (speed against accuracy
 of the installation methods) and ``stability`` (where the explicit method
 fails). Sizes beyond what the machine's memory holds are refused before
 any work.
@@ -20,7 +21,7 @@ from ..scene.schema import SceneError
 from . import tradeoff
 
 #: default sizes of each benchmark (particle counts)
-SIZES = {"dem": "4000,16000,64000,256000", "packing": "10000,100000,1000000", "tradeoff": "4000",
+SIZES = {"dem": "4000,16000,64000,256000", "coupling": "16000,64000,256000", "packing": "10000,100000,1000000", "tradeoff": "4000",
          "stability": "1000"}
 #: the paper's square: about 4 060 discs at its mean radius (the size axis scales the radius)
 SQUARE_DISCS = 4060.0
@@ -30,8 +31,8 @@ SQUARE_KN, SQUARE_KT_KN = 12.55e9, 0.2386
 
 def check_memory(name, sizes, available=None):
     """SceneError naming ``--sizes`` where a size needs more memory than the machine has."""
-    per_disc = {"dem": DEM_BYTES_PER_DISC, "packing": BYTES_PER_DISC}.get(name, max(BYTES_PER_DISC,
-                                                                                     DEM_BYTES_PER_DISC))
+    per_disc = {"dem": DEM_BYTES_PER_DISC, "coupling": DEM_BYTES_PER_DISC,
+                "packing": BYTES_PER_DISC}.get(name, max(BYTES_PER_DISC, DEM_BYTES_PER_DISC))
     have = available_memory() if available is None else available
     for n in sizes:
         if n * per_disc > have:
@@ -40,14 +41,16 @@ def check_memory(name, sizes, available=None):
 
 
 def throughput(name, sizes, steps=None, threads=None, repeat=3, stream=None):
-    """``dem`` or ``packing``: one JSON line per size on ``stream`` (stdout)."""
-    from dem.benchmark import bench_dem
+    """``dem``, ``coupling`` or ``packing``: one JSON line per size on ``stream`` (stdout)."""
+    from dem.benchmark import bench_coupling, bench_dem
 
     from .pack import bench_packing
 
     for n in sizes:
         if name == "dem":
             row = bench_dem(n, steps=steps, threads=threads, repeat=repeat)
+        elif name == "coupling":
+            row = bench_coupling(n, steps=steps, repeat=repeat)
         else:
             try:
                 row = bench_packing(n)
