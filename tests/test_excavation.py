@@ -14,6 +14,7 @@ Sized small (a 1 m tunnel, ~5 000 discs, r̄ = a/40) so that CI runs them; the m
 in docs/excavation.md.
 """
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -242,3 +243,56 @@ def test_a_state_of_another_scene_is_refused(tmp_path):
     assert sorted(p.name for p in (tmp_path / "other").iterdir()) == before
     assert json.loads((tmp_path / "other" / "report.json").read_text())["name"] == other["name"]
     assert not (tmp_path / "o").exists() and Path(tmp_path / "other" / "state.npz").is_file()
+
+
+# ----------------------------------------------------------------- brittle bonds
+def hydrostatic_scene(tensile, shear, max_steps=200000):
+    """The 1 m tunnel in a hydrostatic 10 MPa field (no gravity), 2 000 coarser discs, brittle bonds."""
+    scene = tunnel_scene(stages=(0.5, 0.25, 0.0), max_steps=max_steps)
+    scene["name"] = "exc_brittle"
+    scene["virgin_stress"] = {"kind": "uniform", "sxx": -10e6, "syy": -10e6}
+    scene["farfield"]["load"] = "uniform"
+    scene["particles"]["mean_radius"] = 0.04
+    scene["install"] = {"accuracy": 0.02}
+    scene["contact"] = {"tensile_strength": tensile, "shear_strength": shear}
+    return scene
+
+
+@pytest.mark.slow
+def test_brittle_bonds_break_about_the_wall_and_the_wall_converges_more(tmp_path):
+    """Strengths (N/m) that leave the installation intact and break some 100 bonds at the wall when
+    the support goes: the damage rings the opening (centred on the axis, in most octants, within 0.3 a
+    of the wall), grows stage by stage, and the wall moves more than with unbreakable bonds."""
+    import dem
+    elastic = excavate_scene(hydrostatic_scene(math.inf, math.inf), out=tmp_path / "elastic", progress=False)
+    brittle = excavate_scene(hydrostatic_scene(2.0e5, 4.0e5), out=tmp_path / "brittle", progress=False)
+    assert elastic.report["converged"] and brittle.report["converged"], brittle.report["reason"]
+    totals = [s["n_broken_total"] for s in brittle.report["stages"]]
+    assert totals[0] == 0 and totals == sorted(totals) and totals[-1] >= 50
+    assert all(s["n_broken"] == 0 for s in elastic.report["stages"])
+    ex = brittle.excavation
+    a = ex.assembly
+    broken = np.flatnonzero(a.state == dem.BROKEN)
+    mid = 0.5 * (a.x[a.pi[broken]] + a.x[a.pj[broken]]) - AXIS
+    r, th = np.hypot(*mid.T), np.arctan2(mid[:, 1], mid[:, 0])
+    assert np.hypot(*mid.mean(axis=0)) <= 0.15 * RADIUS                  # a one-sided damage: ~0.7 a
+    assert np.count_nonzero(np.histogram(th, bins=np.linspace(-np.pi, np.pi, 9))[0]) >= 6
+    assert np.percentile(r, 95) <= 1.3 * RADIUS
+    mean_conv = [np.mean(list(res.excavation.stages[-1].convergence.values())) for res in (elastic, brittle)]
+    assert mean_conv[1] > 1.05 * mean_conv[0] > 0
+    for s in ex.stages:
+        assert np.all(np.isfinite(s.x)) and np.all(np.isfinite(s.micro))
+    assert "state" in (tmp_path / "brittle" / "bonds.vtp").read_bytes().decode("latin-1")
+
+
+@pytest.mark.slow
+def test_a_stage_that_cannot_settle_is_reported_exit_3(tmp_path):
+    """Weak bonds: the opening collapses at full excavation; the stage is named, nothing is NaN."""
+    scene = hydrostatic_scene(1.2e5, 2.4e5, max_steps=20000)
+    p = write_scene(tmp_path / "s.toml", scene)
+    r = insitu("excavate", p, "--out", tmp_path / "o", cwd=tmp_path)
+    report = json.loads((tmp_path / "o" / "report.json").read_text())
+    assert r.returncode == 3 and not report["converged"]
+    assert "stage 3" in report["reason"] and not report["stages"][-1]["quasi_static"]
+    assert report["stages"][0]["quasi_static"]
+    assert all(np.isfinite(v) for s in report["stages"] for v in s["convergence"].values())
