@@ -105,3 +105,50 @@ def test_render_through_paraview(outputs, tmp_path):
     r, b = img[..., 0], img[..., 2]
     assert np.count_nonzero(b > r + 0.3) > 2000 and np.count_nonzero(r > b + 0.3) > 2000
     assert count(img, "k", tol=0.1) > 200 and count(img, "w", tol=0.02) > 10000
+
+
+@pytest.fixture(scope="module")
+def excavated(outputs, tmp_path_factory):
+    """The small tunnel's installation excavated (two stages), and what pvpython reads of its files."""
+    from coupling.commands.excavate import excavate_scene
+    scene = small_tunnel("dem")
+    scene["excavation"] = {"stages": [0.5, 0.0]}
+    out = tmp_path_factory.mktemp("pv") / "exc"
+    report = excavate_scene(scene, out=out, start=outputs[0], progress=False).report
+    files = ("particles.pvd", "bonds.vtp", "farfield.vtu")
+    p = subprocess.run([PVPYTHON, str(script("inspect_outputs.py")), *[str(out / f) for f in files]],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    return out, report, json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def test_excavation_outputs_read_as_written(excavated):
+    out, report, seen = excavated
+    assert len(seen["particles.pvd"]["timesteps"]) == len(report["stages"])
+    assert "displacement" in seen["particles.pvd"]["point_arrays"]
+    b = written(out / "bonds.vtp")
+    assert "state" in seen["bonds.vtp"]["cell_arrays"]
+    compare(seen["bonds.vtp"], b, "cell")
+    f = written(out / "farfield.vtu")
+    assert {"excavation_displacement", "excavated"} <= set(seen["farfield.vtu"]["point_arrays"])
+    compare(seen["farfield.vtu"], f, "point")
+
+
+@pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="xvfb-run is not installed (Debian: xvfb)")
+def test_render_the_excavation_through_paraview(excavated, tmp_path):
+    out = excavated[0]
+    png = tmp_path / "excavation.png"
+    p = subprocess.run(["xvfb-run", "-a", PVPYTHON, str(script("render_excavation.py")), str(out), str(png)],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0 and png.is_file(), p.stderr
+    from _figures import count, read
+    img = read(png)
+    assert img.shape[:2] == (760, 900)
+    # the opening left white in the middle; the displacement's map (viridis: dark blue to yellow) around it
+    h, w = img.shape[:2]
+    centre = img[h // 2 - 20:h // 2 + 20, w // 2 - 20:w // 2 + 20, :3]
+    assert np.all(centre > 0.95)
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    assert np.count_nonzero((r > 0.7) & (g > 0.7) & (b < 0.4)) > 200        # yellow: the largest, at the wall
+    assert np.count_nonzero((b > r + 0.2) & (b > 0.3)) > 10000              # blue-violet: the far field
+    assert count(img, "w", tol=0.02) > 2000
