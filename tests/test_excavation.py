@@ -296,3 +296,11 @@ def test_a_stage_that_cannot_settle_is_reported_exit_3(tmp_path):
     assert "stage 3" in report["reason"] and not report["stages"][-1]["quasi_static"]
     assert report["stages"][0]["quasi_static"]
     assert all(np.isfinite(v) for s in report["stages"] for v in s["convergence"].values())
+
+
+def test_the_coupled_stage_is_stable_below_its_limit_and_caught_beyond():
+    from coupling.excavation.stability import coupled_stability
+    rows = list(coupled_stability(factors=(0.9, 1.5), damping=((0.7, 0.1),)))
+    below, beyond = rows
+    assert below["stable"] and below["quasi_static"] and below["method_field_error"] < 0.01
+    assert not beyond["stable"] and "instability" in beyond["detail"]

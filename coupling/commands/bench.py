@@ -3,7 +3,7 @@
 ``dem`` (the explicit step), ``coupling`` (the extra cost of master nodes
 driving the rim, as in the excavation's coupling to the far field), ``packing``, ``tradeoff`` (speed against accuracy
 of the installation methods) and ``stability`` (where the explicit method
-fails). Sizes beyond what the machine's memory holds are refused before
+fails, in the installation and in the excavation coupled to the far field). Sizes beyond what the machine's memory holds are refused before
 any work.
 """
 import math
@@ -12,6 +12,7 @@ import sys
 from dem.packing import BYTES_PER_DISC
 from dem.resources import available_memory, size_text
 
+from ..excavation.stability import coupled_stability
 from ..report import plots
 from ..report.files import json_line
 from ..report.folder import output_folder
@@ -87,7 +88,8 @@ def run_tradeoff(sizes, out=None, scene=None):
 
 
 def run_stability(n, out=None):
-    """Strategy A around the stable time step for several dampings; CSV and PNG into ``out``."""
+    """Strategy A around the stable time step for several dampings, then the coupled excavation stage
+    (:mod:`coupling.excavation.stability`); CSV and PNG into ``out``."""
     scene = tradeoff.paper_square()
     scene["particles"]["mean_radius"] *= math.sqrt(SQUARE_DISCS / n)
     scene["install"]["relax_time"] = 3e-3
@@ -97,6 +99,8 @@ def run_stability(n, out=None):
         rows = []
         _emit(tradeoff.stability(scene, SQUARE_KN, SQUARE_KT_KN, progress=lambda k, m: bar.update(k / m)), rows,
               bar)
+        bar = Progress("stability, coupled")
+        _emit(coupled_stability(progress=lambda k, m: bar.update(k / m)), rows, bar)
         tradeoff.write_csv(stage / "stability.csv", rows)
         plots.stability(stage / "stability.png", rows)
     print(f"wrote {out}: stability.csv, stability.png", file=sys.stderr)

@@ -150,7 +150,8 @@ def stability(source, kn, kt_kn, factors=STABILITY_FACTORS, damping=STABILITY_DA
         for f in factors:
             sc = _scene_with(scene, {"damping": {"alpha": alpha, "xi": xi},
                                      "install": {"dt_safety": f, "allow_unstable": True}})
-            row = {"bench": "stability", "particles": int(len(zone.r)), "alpha": alpha, "xi": xi,
+            row = {"bench": "stability", "case": "installation", "particles": int(len(zone.r)), "alpha": alpha,
+                   "xi": xi,
                    "dt_safety": f, "stable": True, "quasi_static": False, "steps": 0, "method_field_error": None,
                    "detail": ""}
             t0 = time.perf_counter()

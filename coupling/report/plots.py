@@ -183,23 +183,27 @@ def stability(path, rows):
 
     plt = _plt()
 
-    cases = list(dict.fromkeys((r["alpha"], r["xi"]) for r in rows))
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    def case(r):
+        return r.get("case", "installation"), r["alpha"], r["xi"]
+
+    cases = list(dict.fromkeys(case(r) for r in rows))
+    fig, ax = plt.subplots(figsize=(8, 2.0 + 0.6 * len(cases)))
     ok = [r for r in rows if r["stable"] and r["method_field_error"] is not None]
-    sc = ax.scatter([r["dt_safety"] for r in ok], [cases.index((r["alpha"], r["xi"])) for r in ok],
+    sc = ax.scatter([r["dt_safety"] for r in ok], [cases.index(case(r)) for r in ok],
                     c=[max(r["method_field_error"], 1e-6) for r in ok], norm=LogNorm(), s=160, cmap="viridis",
                     edgecolors=["k" if r["quasi_static"] else "r" for r in ok])
     bad = [r for r in rows if not r["stable"]]
-    ax.scatter([r["dt_safety"] for r in bad], [cases.index((r["alpha"], r["xi"])) for r in bad], marker="x",
+    ax.scatter([r["dt_safety"] for r in bad], [cases.index(case(r)) for r in bad], marker="x",
                s=120, c="r", label="instability detected (exit 4)")
     ax.axvline(1.0, color="k", lw=0.8, ls="--")
-    ax.set_yticks(range(len(cases)), [f"alpha {a:g}, xi {x:g}" for a, x in cases])
+    ax.set_yticks(range(len(cases)), [f"{c}: alpha {a:g}, xi {x:g}" for c, a, x in cases])
     ax.set_xscale("log")
     ax.set_xticks([0.5, 0.8, 1.0, 1.5, 2.0], ["0.5", "0.8", "1", "1.5", "2"])
     ax.set_xticks([], minor=True)
     ax.set_ylim(-0.5, len(cases) - 0.5)
     ax.set_xlabel("time step / stable limit of that damping (dt_safety)")
-    fig.colorbar(sc, ax=ax, label="rms deviation from the static equilibrium / ||target||")
+    fig.colorbar(sc, ax=ax, label="installation: rms deviation from the static equilibrium / ||target||;\n"
+                 "coupled: rms convergence deviation from the reference run / crown's")
     ax.set_title("Where the explicit method fails (red edge: no quasi-static state in the time allowed)", fontsize=9)
     ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15))
     fig.tight_layout()
