@@ -109,6 +109,21 @@ def test_domain_with_hole_either_orientation():
     assert st["porosity"] <= 0.12 and st["max_overlap_ratio"] <= 0.10
 
 
+def test_a_ring_about_a_circular_hole_is_not_crowded_at_the_hole():
+    """The wall of a hole bulges into the domain: the rim's gaps there open outward, and pulling the
+    disc behind into each of them crowded the hole with rows of overlapping discs (917 pairs overlapping
+    by more than 5 % of the mean radius in 2 637 discs; 138 in 4 837 without the hole)."""
+    t = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+    a = np.linspace(0, 2 * np.pi, 402, endpoint=False)              # the arc as fine as a tunnel outline's
+    ring = [np.column_stack([1.6 * np.cos(t), 1.6 * np.sin(t)]), np.column_stack([np.cos(a), np.sin(a)])]
+    x, r = P.pack(ring, 0.02, CV, seed=1)
+    i, j, gap = pairs_within_gap(x, r, 0.0)
+    overlapping = np.count_nonzero(gap < -0.05 * r.mean())
+    assert overlapping <= 0.2 * len(r)           # measured: 333 of 2 652
+    st = packing_statistics(x, r, ring)
+    assert st["boundary_covered"] and st["max_overlap_ratio"] <= 0.10
+
+
 # ------------------------------------------------------------ errors
 @pytest.mark.parametrize("loops, word", [
     ([np.array([[0, 0], [1, 1], [1, 0], [0, 1]], float)], "self-intersecting"),

@@ -42,13 +42,19 @@ def power_centres(x, r, tri):
     cy = (u[:, 0] * bv - v[:, 0] * bu) / det
     return p1 + np.column_stack([cx, cy])
 
+#: along a convex wall, the disc behind a rim gap is pulled in only if the gap is this fraction of its diameter
+ROOM = 0.8
+
+
 def mesh_edges(x, r, grid, near, peel=0.25, passes=1):
     """Edges of the domain's regular triangulation and its rim discs.
 
     Triangles with a vertex near the boundary are kept only if their power
     centre lies inside the domain; then rim triangles whose rim edge gaps by
     more than ``peel (r_i + r_j)`` are peeled off (``passes`` times), so that
-    the disc behind such an edge joins the rim and is pulled to the boundary.
+    the disc behind such an edge joins the rim and is pulled to the boundary
+    -- along a wall that bulges into the domain (:func:`_along_convex_wall`)
+    only where the gap has room for it (``ROOM`` of its diameter).
     """
     tri = regular_triangles(x, r)
     check = np.nonzero(near[tri].any(axis=1))[0]
@@ -67,12 +73,34 @@ def mesh_edges(x, r, grid, near, peel=0.25, passes=1):
             break
         gap = np.linalg.norm(x[ej] - x[ei], axis=1) - r[ei] - r[ej]
         bad = (count == 1) & (gap > peel * (r[ei] + r[ej]))
-        drop = bad[inv].reshape(3, -1).any(axis=0) & near[tri].all(axis=1)
+        convex = np.zeros(len(bad), bool)
+        convex[bad] = _along_convex_wall(x, r, ei[bad], ej[bad], grid)
+        behind = np.concatenate([tri[:, 2], tri[:, 0], tri[:, 1]])       # each edge's opposite vertex
+        # along a convex wall the disc behind is pulled in only where the gap holds it
+        pull = bad[inv] & (~convex[inv] | (gap[inv] > ROOM * 2.0 * r[behind]))
+        drop = pull.reshape(3, -1).any(axis=0) & near[tri].all(axis=1)
         if not np.any(drop):
             break
         tri = tri[~drop]
     rim = np.unique(np.concatenate([ei[count == 1], ej[count == 1]]))
     return ei, ej, rim
+
+
+def _along_convex_wall(x, r, ei, ej, grid, tol=1e-3, flat=2.0):
+    """Rim edges along a gently curved wall that bulges into the domain (a hole's arc).
+
+    The edge's midpoint lies nearer such a wall than the mean of its ends, by the sagitta ``L^2 / 8R``
+    of its length L on the wall's radius R (a flat wall: by nothing; a concave one: it lies farther).
+    Along such a wall the rim's gaps are room that opens outward; pulling the disc behind into every
+    such gap crowds the wall (rows of overlapping discs). A sharp reentrant vertex (R below ``flat``
+    times the pair's diameter sum) counts as a corner, not as such a wall.
+    """
+    s_ends, _ = grid.signed_distance(np.concatenate([x[ei], x[ej]]))
+    s_mid, _ = grid.signed_distance(0.5 * (x[ei] + x[ej]))
+    sagitta = 0.5 * (s_ends[:len(ei)] + s_ends[len(ei):]) - s_mid
+    length2 = np.sum((x[ej] - x[ei]) ** 2, axis=1)
+    d = r[ei] + r[ej]
+    return (sagitta > tol * d) & (length2 > 8.0 * flat * d * sagitta)
 
 
 # ----------------------------------------------------- the steps
