@@ -141,12 +141,37 @@ def pareto(rows, x="seconds", y="method_field_error"):
     return front
 
 
-def tradeoff(path, rows, y="method_field_error", floor=1e-5):
-    """Wall time (log x) against error (log y), a marker per method, the Pareto front drawn and labelled."""
+#: the speed-accuracy chart's panels: (row key, y label)
+TRADEOFF_PANELS = (
+    ("field_error_rms", "field error rms against the target\n(RVE-averaged stress, per particle) / ||target||"),
+    ("relative_error", "error of the averaged means\nagainst the target / ||target||"),
+    ("method_field_error", "rms deviation from the static\nequilibrium of the same packing / ||target||"),
+)
+
+
+def tradeoff(path, rows, floor=1e-5, panels=TRADEOFF_PANELS):
+    """Wall time (log x) against error (log y), one panel per error of ``panels``: a marker per method,
+    the Pareto front drawn and labelled. The first two measure accuracy against the target (what the
+    user gets, static included); the last the deviation from the static solve of the same packing (what
+    the explicit method itself costs; static is 0 there by construction, drawn at ``floor``)."""
     plt = _plt()
 
-    fig, ax = plt.subplots(figsize=(9, 6))
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 6), squeeze=False)
+    for ax, (y, label) in zip(axes[0], panels):
+        _tradeoff_panel(ax, rows, y, floor)
+        ax.set_ylabel(label)
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle("Speed against accuracy of the installation methods (Pareto fronts: dashed all, dotted explicit)",
+                 fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def _tradeoff_panel(ax, rows, y, floor):
     markers = {"static": "s", "A": "o", "B": "^"}
+    rows = [r for r in rows if r.get(y) is not None]
     for scene in sorted({r["scene"] + f" ({r['particles']} discs)" for r in rows}):
         sub = [r for r in rows if r["scene"] + f" ({r['particles']} discs)" == scene]
         for m in markers:
@@ -159,22 +184,12 @@ def tradeoff(path, rows, y="method_field_error", floor=1e-5):
             front = [group[i] for i in pareto(group, y=y)] if group else []
             ax.plot([p["seconds"] for p in front], [max(p[y], floor) for p in front], style, lw=0.8)
             for p in front:
-                ax.annotate(f"{p['method']}: {p['variant']}", (p["seconds"], max(p[y], floor)), fontsize=7,
+                ax.annotate(f"{p['method']}: {p['variant']}", (p["seconds"], max(p[y], floor)), fontsize=6,
                             xytext=(4, 4), textcoords="offset points")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("wall time of the installation [s] (packing excluded)")
-    ax.set_ylabel("rms deviation of the averaged stress from the static equilibrium / ||target||")
-    ax.set_title(f"Speed against accuracy (static is the reference, drawn at {floor:g}; the explicit runs' "
-                 "floor ~4e-4 is their geometric non-linearity)", fontsize=9)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
 
 
 def stability(path, rows):
