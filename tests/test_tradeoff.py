@@ -30,8 +30,8 @@ def test_sweep_rows_on_a_small_square(tmp_path):
     path = tradeoff.write_csv(tmp_path / "t.csv", rows)
     assert path.read_text().splitlines()[0].startswith("bench,scene,particles,method")
     plots.tradeoff(tmp_path / "t.png", rows)
-    # both series are drawn (alpha 0.8): static (C0, one square) and A (C1, two circles); the front in black
-    assert_drawn(tmp_path / "t.png", (990, 660), 1, [("C0", 0.8), ("C1", 0.8), "k"], least=20)
+    # three panels; in each both series are drawn (alpha 0.8): static (C0) and A (C1); the fronts in black
+    assert_drawn(tmp_path / "t.png", (1950, 600), 1, [("C0", 0.8), ("C1", 0.8), "k"], least=20)
 
 
 def test_stability_rows_detect_steps_beyond_the_limit():
