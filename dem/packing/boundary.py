@@ -21,8 +21,9 @@ class BoundaryGrid:
     """
 
     def __init__(self, loops, cell):
-        a, b, _ = segments(loops)
-        self.a, self.b, self.cell = a, b, float(cell)
+        a, b, lid = segments(loops)
+        self.a, self.b, self.cell, self.loop_id = a, b, float(cell), lid
+        self._samples = None
         e = b - a
         ln = np.linalg.norm(e, axis=1)
         self.normal = np.column_stack([-e[:, 1], e[:, 0]]) / ln[:, None]   # inward (left)
@@ -40,6 +41,19 @@ class BoundaryGrid:
         o = np.argsort(cid, kind="stable")
         self.idx = sid[o]
         self.start = np.concatenate([[0], np.cumsum(np.bincount(cid, minlength=self.nx * self.ny))])
+
+    def loop_of(self, x):
+        """(n,) int: the loop (0 the outer boundary, 1... the holes) nearest each point (to ``cell / 8``)."""
+        from scipy.spatial import cKDTree
+
+        if self._samples is None:
+            e = self.b - self.a
+            k = np.maximum(np.ceil(np.linalg.norm(e, axis=1) / (self.cell / 8.0)).astype(np.int64), 1)
+            seg = np.repeat(np.arange(len(k)), k)
+            t = (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k) + 0.5) / np.repeat(k, k)
+            self._samples = (cKDTree(self.a[seg] + t[:, None] * e[seg]), self.loop_id[seg])
+        tree, lid = self._samples
+        return lid[tree.query(np.asarray(x, float).reshape(-1, 2))[1]]
 
     def signed_distance(self, x):
         """Signed distance to the boundary [m] (positive inside) and the inward unit direction.

@@ -87,20 +87,24 @@ def mesh_edges(x, r, grid, near, peel=0.25, passes=1):
 
 
 def _along_convex_wall(x, r, ei, ej, grid, tol=1e-3, flat=2.0):
-    """Rim edges along a gently curved wall that bulges into the domain (a hole's arc).
+    """Rim edges along a hole's gently curved wall (which bulges into the domain).
 
     The edge's midpoint lies nearer such a wall than the mean of its ends, by the sagitta ``L^2 / 8R``
     of its length L on the wall's radius R (a flat wall: by nothing; a concave one: it lies farther).
     Along such a wall the rim's gaps are room that opens outward; pulling the disc behind into every
     such gap crowds the wall (rows of overlapping discs). A sharp reentrant vertex (R below ``flat``
-    times the pair's diameter sum) counts as a corner, not as such a wall.
+    times the pair's diameter sum) counts as a corner, not as such a wall; so does the outer boundary's
+    convex stretches (there the disc behind is pulled in as before: on the paper's arbitrary shape not
+    doing so left a softer wall band, field error 0.035 -> 0.056).
     """
     s_ends, _ = grid.signed_distance(np.concatenate([x[ei], x[ej]]))
     s_mid, _ = grid.signed_distance(0.5 * (x[ei] + x[ej]))
     sagitta = 0.5 * (s_ends[:len(ei)] + s_ends[len(ei):]) - s_mid
     length2 = np.sum((x[ej] - x[ei]) ** 2, axis=1)
     d = r[ei] + r[ej]
-    return (sagitta > tol * d) & (length2 > 8.0 * flat * d * sagitta)
+    gentle = (sagitta > tol * d) & (length2 > 8.0 * flat * d * sagitta)
+    gentle[gentle] &= grid.loop_of(0.5 * (x[ei[gentle]] + x[ej[gentle]])) > 0
+    return gentle
 
 
 # ----------------------------------------------------- the steps
