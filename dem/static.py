@@ -56,6 +56,10 @@ REGULARISATION = 1e-12
 RESIDUAL_TOLERANCE = 1e-9
 #: rounds of holding the particles of a load-driven mechanism
 MECHANISM_ROUNDS = 4
+#: a linear state is sound while no network bond's ends move apart by more than this fraction of its length
+#: and no disc turns by more than this many radians (an installation strains bonds by ~1e-3; far beyond it
+#: the network has a near-mechanism, a mode so soft that the linearisation means nothing)
+SMALL_STRAIN = 0.1
 
 
 @dataclass(frozen=True)
@@ -287,12 +291,19 @@ class StaticSystem:
                 f"tangential spring can balance it (fix its rotation)")
         for _ in range(MECHANISM_ROUNDS + 1):
             y, residual = self._solve_free(given, f.ravel())
-            if residual <= RESIDUAL_TOLERANCE:
+            stretch = self._stretch(given, y)
+            if residual <= RESIDUAL_TOLERANCE and stretch <= SMALL_STRAIN:
                 return self._solution(given, f, y, residual)
             self._hold_mechanism(y)
+        if residual > RESIDUAL_TOLERANCE:
+            raise np.linalg.LinAlgError(
+                f"no equilibrium: the loads drive a mechanism of the bonded network (relative "
+                f"residual {residual:.2g}); prescribe more particles or bond the loose cluster")
         raise np.linalg.LinAlgError(
-            f"no equilibrium: the loads drive a mechanism of the bonded network (relative "
-            f"residual {residual:.2g}); prescribe more particles or bond the loose cluster")
+            f"no small-strain equilibrium: a bond of the network stretches or a disc turns by {stretch:.2g} "
+            f"(more than {SMALL_STRAIN}): the bonded network is nearly a mechanism (coordination "
+            f"{2.0 * np.count_nonzero(self.bonds) / self.assembly.n:.2f}); bond more pairs (a larger "
+            f"contact tolerance) or prescribe more particles")
 
     def correct(self, residual):
         """The linear correction ``K d = residual`` on the free DOFs (zero on the known ones), (n, 3).
@@ -324,6 +335,18 @@ class StaticSystem:
             y = y + self._lu.solve(b - self._ks @ y)
             residual = _residual(b, self._ks @ y, self._scale, peak)
         return y, residual
+
+    def _stretch(self, given, y):
+        """The largest relative motion of a network bond's ends (over the sum of the radii) and the
+        largest rotation [rad] of the state ``y`` (free DOFs, scaled)."""
+        a, n = self.assembly, self.assembly.n
+        u = np.zeros(3 * n)
+        u.reshape(n, 3)[self.prescribed, :2] = given
+        u[~self.known] = self._scale * y
+        u = u.reshape(n, 3)
+        pi, pj = a.pi[self.bonds], a.pj[self.bonds]
+        rel = np.linalg.norm(u[pj, :2] - u[pi, :2], axis=1) / (a.r[pi] + a.r[pj])
+        return float(max(rel.max(initial=0.0), np.abs(u[:, 2]).max(initial=0.0)))
 
     def _hold_mechanism(self, y):
         """Hold what a load-driven mechanism moves: its components dwarf the typical one.

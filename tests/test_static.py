@@ -244,3 +244,28 @@ def test_midpoint_lever_differs_from_the_contact_lever_only_in_the_rotations():
                                assemble(x, r_eq, pi, pj, 1e9, 2e8, lever="midpoint").toarray(), rtol=1e-15)
     with pytest.raises(ValueError, match="lever"):
         assemble(x, r, pi, pj, 1e9, 2e8, lever="centre")
+
+
+def test_a_near_mechanism_is_held_not_solved_to_a_huge_state():
+    """Three discs nearly in line, the ends prescribed, a transverse pull on the middle one: the chain's
+    transverse stiffness is ~kn theta^2 (theta = 1e-5 rad), so the linear "solution" would move the middle
+    disc by ~10^4 radii. A linear state is sound only for small strains: the disc is held instead, and its
+    support carries the load (the pull balanced by its reaction, the bonds unloaded)."""
+    r, theta = 0.05, 1e-5
+    x = np.array([[0.0, 0.0], [2 * r * np.cos(theta), 2 * r * np.sin(theta)], [4 * r * np.cos(theta), 0.0]])
+    a = dem.Assembly.from_discs(x, np.full(3, r), 2600.0)
+    assert dem.bond(a, 1e-9) == 2
+    a.f_ext[1] = [0.0, 1.0e3]
+    ends = np.array([True, False, True])
+    law = dem.ContactLaw(KN, 0.0)
+    sol = static.solve_static(a, law, displacement=np.zeros((2, 2)), fixed=ends, gravity=False)
+    assert sol.held[1]
+    assert np.abs(sol.u).max() <= 1e-12
+    np.testing.assert_allclose(sol.reaction[1], [0.0, -1.0e3], rtol=1e-12)
+    # the same chain bent enough to be stiff is solved: stretch well inside the small-strain bound
+    x[1, 1] = 2 * r * np.sin(0.2)
+    b = dem.Assembly.from_discs(x, np.full(3, r), 2600.0)
+    dem.bond(b, 0.5 * r)
+    b.f_ext[1] = [0.0, 1.0e3]
+    ok = static.solve_static(b, law, displacement=np.zeros((2, 2)), fixed=ends, gravity=False)
+    assert not ok.held[1] and 0 < np.abs(ok.u[1]).max() < 1e-3 * r
