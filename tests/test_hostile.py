@@ -46,8 +46,9 @@ def scene_file(tmp_path, text, name="s.toml"):
 
 # ------------------------------------------------------------------ the strategy the scene asks for
 def test_strategy_a_runs_even_when_the_static_tuning_misses(tmp_path):
-    """An accuracy the static tuning cannot reach: strategy A still runs and its numbers are reported."""
-    text = SMALL_RUN.format(nu=0.19) + '[install]\nstrategy = "A"\naccuracy = 1e-7\n'
+    """An accuracy the static tuning cannot reach (rounding: the strain correction takes the means to
+    ~1e-7): strategy A still runs and its numbers are reported."""
+    text = SMALL_RUN.format(nu=0.19) + '[install]\nstrategy = "A"\naccuracy = 1e-13\n'
     p = insitu("run", str(scene_file(tmp_path, text)), "--out", str(tmp_path / "out"))
     assert p.returncode == 3, p.stderr
     rep = json.loads((tmp_path / "out" / "report.json").read_text())
@@ -56,6 +57,17 @@ def test_strategy_a_runs_even_when_the_static_tuning_misses(tmp_path):
     assert methods[-1] == "A" and "static" in methods
     assert rep["calibration"]["iterations"][-1]["steps"] == rep["steps"]
     assert rep["converged"] is False and "relative_error.norm" in rep["reason"]
+
+
+def test_a_network_of_touching_pairs_only_is_no_solid(tmp_path):
+    """contact.tolerance = 0 bonds only the pairs the packer left touching (coordination ~2.5): a
+    near-mechanism, never 'converged' (its linear state moved discs by 8 rad before it was caught)."""
+    text = SMALL_RUN.format(nu=0.19) + '[contact]\ntolerance = 0.0\n[install]\nstrategy = "static"\n'
+    p = insitu("run", str(scene_file(tmp_path, text)), "--out", str(tmp_path / "out"))
+    assert p.returncode == 3, p.stderr
+    assert "Warning" not in p.stderr and "Traceback" not in p.stderr, p.stderr
+    rep = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert rep["converged"] is False and "had to be held" in rep["reason"], rep["reason"]
 
 
 def test_zero_strength_bonds_break_in_a_and_are_caught_in_static(tmp_path):

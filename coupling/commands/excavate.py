@@ -172,7 +172,7 @@ def make_report(plan, installed, installation, ex, start):
                        f"= {scene['excavation']['max_steps']} (until_ratio {scene['excavation']['until_ratio']:g})")
     inst_report = None
     if installation is not None:
-        ok, why = status(installation.result, installation.stats, scene["install"]["accuracy"])
+        ok, why = status(installation)
         inst_report = {"converged": ok, "reason": "; ".join(why) or None,
                        "relative_error": float(installation.stats.relative_norm)}
         if not ok:

@@ -6,7 +6,8 @@ from pathlib import Path
 import numpy as np
 
 from ..physics import handover, state
-from ..physics.calibration import relations
+from ..physics.calibration import moduli_warnings, relations
+from ..physics.compliance import correction_of
 from ..physics.installation import install_scene, rve_size_study, status, warnings
 from ..physics.statistics import packing_figures
 from ..report import plots, vtk
@@ -80,7 +81,7 @@ def make_report(inst):
     plan, zone, result, stats = inst.plan, inst.zone, inst.result, inst.stats
     scene, s_in = plan.scene, plan.scene["install"]
     a = result.assembly
-    converged, reasons = status(result, stats, s_in["accuracy"])
+    converged, reasons = status(inst)
     last = inst.last
     report = {"schema": SCHEMA, "name": scene["name"]}
     report.update(packing_figures(result, zone, scene))
@@ -94,9 +95,10 @@ def make_report(inst):
         "steps": int(result.steps), "dt": None if result.dt is None else float(result.dt),
         "quasi_static": {"reached": bool(result.quasi_static), "unbalanced_ratio": float(result.ratio)},
         "bonds": {"n_bonds": int(a.n_bonds) + result.n_broken, "n_broken": result.n_broken},
-        "warnings": warnings(zone, result, stats),
+        "warnings": warnings(zone, result, stats) + moduli_warnings(inst.steps, scene["material"]),
         "inverse_displacement": {"kind": type(zone.dmap).__name__, "incompatibility": zone.dmap.incompatibility,
-                                 "fixed_point": list(map(float, scene["domain"]["fixed_point"]))},
+                                 "fixed_point": list(map(float, scene["domain"]["fixed_point"])),
+                                 "strain_correction": correction_of(zone).report(zone)},
         "target_description": plan.target.description,
     })
     report["handover"] = None

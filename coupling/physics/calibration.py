@@ -1,34 +1,46 @@
-"""Tune the contact stiffnesses (kn, kt/kn) until the averaged stress matches the target.
+"""Tune the contact stiffnesses (kn, kt/kn) and a strain correction until the averaged stress matches the target.
 
 The DEM's averaged stress under the imposed strain is, to first order, that of
 an elastic medium with its own plane-strain constants: the mean part scales
-with the 2D bulk modulus K2 = lambda + mu, the deviatoric part with mu. So for
-averaged means ``a`` against the target means ``t``
+with the 2D bulk modulus K2 = lambda + mu, the deviatoric part with mu. Two
+ratios measure them against the rock's,
 
-* ``m = p(a) / p(t)`` (p the mean in-plane stress) measures K2_DEM / K2, and
-* ``d = q(a).q(t) / |q(t)|^2`` (q the deviator (sxx - syy)/2, sxy) measures mu_DEM / mu.
+* ``m = K2_DEM / K2`` and ``d = mu_DEM / mu``,
+
+from the packing's measured response C (a static run of the calibration,
+:mod:`coupling.physics.compliance`), or, where none was measured, from the
+averaged means ``a`` against the target means ``t``: ``m = p(a) / p(t)`` (p
+the mean in-plane stress), ``d = q(a).q(t) / |q(t)|^2`` (q the deviator
+(sxx - syy)/2, sxy).
 
 kt/kn sets the ratio mu/K2 = 1 - 2 nu (the paper tunes the stress ratio first
-for that reason); kn scales both. Each iteration corrects both: kt/kn by the
+for that reason); kn scales both. Each update corrects both: kt/kn by the
 measured ratio ``d/m`` (through the relation nu(kt/kn) of the shipped table on
 the first step, by the secant of the measured ratios after), kn by ``1/m``
-and the table's K2/kn at the old and new kt/kn.
+and the table's K2/kn at the old and new kt/kn. With C measured, a uniform
+strain added to the inverse displacement, ``C^-1 (t - a)``, then takes all
+three means onto the target (what two scalars cannot do on an anisotropic
+packing).
 
 :func:`calibrate` is the loop: static tuning steps, then the scene's own
 strategy, which always runs last.
 """
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from dem.stress import COMPONENTS
 
+from .compliance import (correction_of, isotropic_part, isotropic_stiffness, next_correction,
+                         plane_strain_constants, rock_moduli, strain_components)
 from .statistics import frob, summary
 
 #: most static tuning steps of the calibration before the scene's strategy runs
 MAX_TUNING = 6
 #: most runs of the scene's explicit strategy (A, B) in the calibration
 MAX_RUNS = 3
+#: the packing's measured moduli count as the rock's within this fraction (the strain correction does the rest)
+MODULI_TOLERANCE = 0.01
 #: the static tuning aims at this fraction of ``accuracy``, so that the explicit run that follows (its
 #: state differs from the static one by the geometric non-linearity, ~4e-4 on the paper's square) lands within
 TUNE_MARGIN = 0.5
@@ -64,7 +76,7 @@ def _parts(s):
 
 
 def next_parameters(kn, kt_kn, averaged, target, relations, history):
-    """One calibration update.
+    """One calibration update from the averaged means alone (no measured stiffness).
 
     Parameters
     ----------
@@ -86,11 +98,22 @@ def next_parameters(kn, kt_kn, averaged, target, relations, history):
     m = p_a / p_t if abs(p_t) > 1e-6 * size else None
     qq = float(q_t @ q_t)
     d = float(q_a @ q_t) / qq if qq > (1e-3 * size) ** 2 else None
+    return parameters_for_ratios(kn, kt_kn, m, d, relations, history)
+
+
+def parameters_for_ratios(kn, kt_kn, m, d, relations, history):
+    """(kn, kt/kn) that bring the measured ``m = K2_DEM / K2`` and ``d = mu_DEM / mu`` to one.
+
+    Either may be None (not measured: the target has no mean or no deviator;
+    a ratio that is not positive and finite, a state that carries nothing,
+    counts as not measured); ``history`` as for :func:`next_parameters`.
+    """
+    m, d = (v if v is not None and np.isfinite(v) and v > 0 else None for v in (m, d))
     if m is None and d is None:
         return kn, kt_kn
     if m is None:                                  # pure shear: only mu matters, kn scales it
         return kn / d, kt_kn
-    if d is None or d <= 0:                        # isotropic target: the level alone
+    if d is None:                                  # isotropic target: the level alone
         return kn / m, kt_kn
     f = d / m
     history.append((kt_kn, f))
@@ -106,6 +129,17 @@ def next_parameters(kn, kt_kn, averaged, target, relations, history):
     return float(kn_new), r_new
 
 
+def predicted_stiffness(C, kn, kt_kn, kn_new, kt_kn_new, relations):
+    """The packing's response at new parameters: its isotropic part moved as the table's relations move
+    it, the anisotropic rest scaled with kn, (3, 3) [Pa]."""
+    k2, mu = isotropic_part(C)
+    iso = isotropic_stiffness(k2, mu)
+    s = kn_new / kn
+    k2_new = k2 * s * relations.bulk(kt_kn_new) / relations.bulk(kt_kn)
+    mu_new = mu / k2 * relations.ratio(kt_kn_new) / relations.ratio(kt_kn) * k2_new
+    return isotropic_stiffness(k2_new, mu_new) + s * (C - iso)
+
+
 def relations():
     """The shipped micro-parameter relations (dem/data/micro_relations.json) as :class:`Relations`."""
     from dem.calibrate import load_table
@@ -116,7 +150,22 @@ def relations():
 
 @dataclass(frozen=True)
 class CalibrationStep:
-    """One installation run of the calibration: its parameters, its averaged means (3,) [Pa], its error."""
+    """One installation run of the calibration.
+
+    Attributes
+    ----------
+    kn, kt_kn : float
+        Its contact stiffness [Pa] and ratio.
+    averaged : (3,) ndarray
+        Its averaged means [Pa].
+    relative_error : float
+    steps : int
+    method : str
+    strain_correction : (3,) ndarray
+        ``(exx, eyy, exy)`` added to the inverse displacement in this run [-].
+    moduli : (2,) ndarray or None
+        ``(E [Pa], nu)`` of the packing's measured response (static runs of a calibration).
+    """
 
     kn: float
     kt_kn: float
@@ -124,11 +173,68 @@ class CalibrationStep:
     relative_error: float
     steps: int
     method: str
+    strain_correction: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    moduli: np.ndarray = None
 
     def as_dict(self):
         """report.json's ``calibration.iterations`` entry."""
         return {"kn": self.kn, "kt_kn": self.kt_kn, **{c: float(self.averaged[j]) for j, c in enumerate(COMPONENTS)},
-                "relative_error": self.relative_error, "steps": self.steps, "method": self.method}
+                "relative_error": self.relative_error, "steps": self.steps, "method": self.method,
+                "strain_correction": strain_components(self.strain_correction),
+                "measured_E": None if self.moduli is None else float(self.moduli[0]),
+                "measured_nu": None if self.moduli is None else float(self.moduli[1])}
+
+
+class _Tuning:
+    """The calibration's parameters between runs: (kn, kt/kn), the strain correction, and the packing's
+    response at those parameters (measured by the last static run, or predicted from it)."""
+
+    def __init__(self, plan, zone):
+        m = plan.scene["material"]
+        self.rock = np.array(rock_moduli(m["E"], m["nu"]))
+        self.kn, self.kt_kn = plan.kn, plan.kt_kn
+        self.correction = correction_of(zone)
+        self.relations = relations()
+        self.history = []
+        self.C = None
+
+    def update(self, result, stats):
+        """The next run's parameters from this run's averaged means (and its measured response)."""
+        if not np.all(np.isfinite(stats.averaged.mean)):        # no RVE to judge by: nothing to tune on
+            return
+        if result.stiffness is not None:
+            self.C = result.stiffness
+        C = self.C
+        if C is None or not np.all(np.isfinite(C)) or np.linalg.cond(C) > 1e12:
+            self.kn, self.kt_kn = next_parameters(self.kn, self.kt_kn, stats.averaged.mean, stats.target,
+                                                  self.relations, self.history)
+            self.C = None
+            return
+        ratios = np.array(isotropic_part(C)) / self.rock
+        kn, kt_kn = self.kn, self.kt_kn
+        if np.max(np.abs(ratios - 1.0)) > MODULI_TOLERANCE:
+            kn, kt_kn = parameters_for_ratios(self.kn, self.kt_kn, *ratios, self.relations, self.history)
+        C_next = predicted_stiffness(C, self.kn, self.kt_kn, kn, kt_kn, self.relations)
+        # the run's mean strain, in the packing at the new parameters
+        averaged = C_next @ np.linalg.solve(C, stats.averaged.mean)
+        self.correction = next_correction(self.correction, C_next, averaged, stats.target)
+        self.kn, self.kt_kn, self.C = kn, kt_kn, C_next
+
+
+def moduli_warnings(steps, material):
+    """A sentence where the last measured moduli of the packing are off the rock's by more than 2 %
+    (kt/kn at the end of the relations' range: the means still meet the target through the strain
+    correction, but the zone will respond to an excavation with its own constants)."""
+    measured = next((s.moduli for s in reversed(steps) if s.moduli is not None), None)
+    if measured is None:
+        return []
+    e, nu = material["E"], material["nu"]
+    if abs(measured[0] / e - 1.0) <= 0.02 and abs(measured[1] / nu - 1.0) <= 0.02:
+        return []
+    return [f"material: the packing's measured moduli E {measured[0]:.4g} Pa, nu {measured[1]:.4g} differ from "
+            f"the rock's E {e:.4g} Pa, nu {nu:.4g} by more than 2 %; the averaged stress meets the target "
+            f"through the strain correction (inverse_displacement.strain_correction), but the DEM zone will "
+            f"deform with its own constants"]
 
 
 def calibrate(plan, zone, run, observe=None):
@@ -140,13 +246,21 @@ def calibrate(plan, zone, run, observe=None):
     tunes on its runs while they miss (at most :data:`MAX_RUNS`). The last
     run is always the scene's own strategy: the report's numbers come from it.
 
+    Each static run of a calibration also measures the packing's response
+    ``C`` (:func:`coupling.physics.compliance.effective_stiffness`):
+    (kn, kt/kn) bring its isotropic part to the rock's moduli (within
+    :data:`MODULI_TOLERANCE`), and a uniform strain added to the inverse
+    displacement, ``C^-1 (target - averaged)``, takes all three averaged
+    means onto the target (:class:`coupling.physics.compliance.StrainCorrection`).
+
     Parameters
     ----------
     plan : coupling.scene.plan.Plan
     zone : coupling.physics.zone.Zone
     run : callable
-        ``run(method, kn, kt_kn) -> Installed``: one installation run (the
-        caller's: its progress bar, its timing).
+        ``run(method, kn, kt_kn, zone, stiffness) -> Installed``: one
+        installation run of ``zone`` (the caller's: its progress bar, its
+        timing); ``stiffness``: measure the packing's response.
     observe : callable, optional
         ``observe(step, result, stats)`` after each run.
 
@@ -157,35 +271,37 @@ def calibrate(plan, zone, run, observe=None):
     stats : coupling.physics.statistics.StateStatistics
         Its statistics.
     steps : list of CalibrationStep
+    zone : coupling.physics.zone.Zone
+        The zone of the last run (with the strain correction it was run with).
     """
-    scene, strategy = plan.scene, plan.strategy
-    s_in = scene["install"]
-    kn, kt_kn = plan.kn, plan.kt_kn
-    rel = relations() if s_in["calibrate"] else None
-    steps, history = [], []
+    s_in = plan.scene["install"]
+    strategy = plan.strategy
+    tuning = _Tuning(plan, zone) if s_in["calibrate"] else None
+    steps = []
 
     def one(method):
-        result = run(method, kn, kt_kn)
-        stats = summary(zone, result, plan.target)
-        step = CalibrationStep(kn, kt_kn, stats.averaged.mean, stats.relative_norm, int(result.steps), method)
+        kn, kt_kn = (tuning.kn, tuning.kt_kn) if tuning else (plan.kn, plan.kt_kn)
+        z = tuning.correction.apply(zone) if tuning and np.any(tuning.correction.strain) else zone
+        result = run(method, kn, kt_kn, z, bool(tuning) and method == "static")
+        stats = summary(z, result, plan.target)
+        moduli = None if result.stiffness is None else np.array(plane_strain_constants(*isotropic_part(result.stiffness)))
+        step = CalibrationStep(kn, kt_kn, stats.averaged.mean, stats.relative_norm, int(result.steps), method,
+                               correction_of(z).strain.copy(), moduli)
         steps.append(step)
         if observe:
             observe(step, result, stats)
-        return result, stats
+        return result, stats, z
 
-    def update(stats):
-        return next_parameters(kn, kt_kn, stats.averaged.mean, stats.target, rel, history)
-
-    if s_in["calibrate"] and strategy != "static":
+    if tuning and strategy != "static":
         for _ in range(MAX_TUNING):
-            result, stats = one("static")
+            result, stats, z = one("static")
             if stats.within(s_in["accuracy"] * TUNE_MARGIN):
                 break
-            kn, kt_kn = update(stats)
-    runs = (MAX_TUNING if strategy == "static" else MAX_RUNS) if s_in["calibrate"] else 1
+            tuning.update(result, stats)
+    runs = (MAX_TUNING if strategy == "static" else MAX_RUNS) if tuning else 1
     for k in range(runs):
-        result, stats = one(strategy)
-        if not s_in["calibrate"] or stats.within(s_in["accuracy"]) or k == runs - 1:
+        result, stats, z = one(strategy)
+        if not tuning or stats.within(s_in["accuracy"]) or k == runs - 1:
             break
-        kn, kt_kn = update(stats)
-    return result, stats, steps
+        tuning.update(result, stats)
+    return result, stats, steps, z

@@ -15,6 +15,7 @@ from dem import stress as dstress
 
 from . import handover
 from .calibration import calibrate
+from .compliance import isotropic_stiffness, rock_moduli, tensor
 from .statistics import StateStatistics
 from .strategies import install
 from .zone import prepare_zone
@@ -54,6 +55,7 @@ class Installation:
     ----------
     plan : coupling.scene.plan.Plan
     zone : coupling.physics.zone.Zone
+        As the last run installed it (with the calibration's strain correction).
     result : coupling.physics.strategies.Installed
         The last run (the scene's strategy).
     stats : coupling.physics.statistics.StateStatistics
@@ -99,11 +101,12 @@ def install_scene(plan, bars=silent):
     snapshots = [Snapshot("initial (stress-free)", zone.x_free)]
     current = {"k": 0, "bar": None}
 
-    def run(method, kn, kt_kn):
+    def run(method, kn, kt_kn, zone, stiffness):
         current["k"] += 1
         current["bar"] = bars(f"install {current['k']}")
         t0 = time.perf_counter()
-        res = install(zone, kn, kt_kn, plan.scene, method, track=[tracked], progress=current["bar"].update)
+        res = install(zone, kn, kt_kn, plan.scene, method, track=[tracked], progress=current["bar"].update,
+                      stiffness=stiffness)
         res.seconds = time.perf_counter() - t0
         return res
 
@@ -111,7 +114,8 @@ def install_scene(plan, bars=silent):
         snapshots.extend(_snapshots(result, current["k"]))
         current["bar"].done(f"{step.method}, error {step.relative_error:.4f}")
 
-    result, stats, steps = calibrate(plan, zone, run, observe)
+    result, stats, steps, zone = calibrate(plan, zone, run, observe)
+    snapshots[0] = Snapshot("initial (stress-free)", zone.x_free)      # with the calibration's strain correction
     t_done = time.perf_counter()
     hand = None
     if plan.target.farfield is not None and plan.scene["domain"]["polygon"] is None:
@@ -143,8 +147,16 @@ def central_particle(zone):
     return int(inner[np.argmin(np.linalg.norm(zone.x_target[inner] - c, axis=1))])
 
 
-def status(result, stats, accuracy):
+#: free particles held beyond this fraction (rattlers, near-mechanisms): the bonded network is no solid
+MAX_HELD_FRACTION = 0.05
+#: a strain correction beyond this fraction of the target's strain: the packing does not respond as the rock
+MAX_CORRECTION = 0.2
+
+
+def status(installation):
     """``converged`` and the reasons it is not (report.json's ``reason``)."""
+    result, stats, zone = installation.result, installation.stats, installation.zone
+    accuracy = installation.plan.scene["install"]["accuracy"]
     n_broken = result.n_broken
     reasons = []
     if n_broken:
@@ -153,6 +165,17 @@ def status(result, stats, accuracy):
     if result.n_overloaded:
         reasons.append(f"{result.n_overloaded} bonds of the static state carry more than the [contact] strengths: "
                        "they would break (the static solve keeps every bond; run strategy A to follow the breakage)")
+    n_free = int(np.count_nonzero(~zone.boundary))
+    n_held = 0 if result.held is None else int(np.count_nonzero(result.held & ~zone.boundary))
+    if n_free and n_held > MAX_HELD_FRACTION * n_free:
+        reasons.append(f"{n_held} of the {n_free} free particles had to be held (no bond path, fewer than two "
+                       f"bonds, or a near-mechanism): the bonded network is no solid (coordination "
+                       f"{2.0 * result.assembly.n_bonds / result.assembly.n:.2f}); raise [contact] tolerance")
+    size = correction_size(installation)
+    if size > MAX_CORRECTION:
+        reasons.append(f"inverse_displacement.strain_correction is {size:.0%} of the target's strain (more than "
+                       f"{MAX_CORRECTION:.0%}): the packing does not respond as an elastic medium of the rock's "
+                       f"constants")
     if stats.field.n_interior == 0:
         reasons.append("no RVE lies inside the zone: the averaged stress cannot be judged (see warnings)")
     if not result.quasi_static:
@@ -160,6 +183,17 @@ def status(result, stats, accuracy):
     if stats.relative_norm > accuracy:
         reasons.append(f"relative_error.norm {stats.relative_norm:.4g} > accuracy {accuracy}")
     return not reasons, reasons
+
+
+def correction_size(installation):
+    """‖strain correction‖ / ‖the target mean's strain in the rock‖ (0 without a correction)."""
+    c = installation.zone.correction
+    if c is None or not np.any(c.strain):
+        return 0.0
+    m = installation.plan.scene["material"]
+    target = np.linalg.solve(isotropic_stiffness(*rock_moduli(m["E"], m["nu"])), installation.stats.target)
+    size = float(np.linalg.norm(tensor(target)))
+    return float(np.linalg.norm(tensor(c.strain)) / size) if size > 0 else float("inf")
 
 
 def warnings(zone, result, stats):
@@ -187,5 +221,5 @@ def rve_size_study(x, r, micro, loops, centre, n_cluster=7, factors=(1, 1.5, 2, 
     return list(factors), np.array(vals)
 
 
-__all__ = ["Installation", "Snapshot", "central_particle", "install_scene", "rve_size_study", "silent",
-           "status", "warnings"]
+__all__ = ["MAX_CORRECTION", "MAX_HELD_FRACTION", "Installation", "Snapshot", "central_particle",
+           "correction_size", "install_scene", "rve_size_study", "silent", "status", "warnings"]

@@ -22,6 +22,7 @@ import numpy as np
 from dem import BONDED, BROKEN
 from dem import stress as dstress
 
+from .compliance import effective_stiffness
 from .dem_setup import RELAX_RATIO, explicit_solver, make_assembly, step_counts
 
 
@@ -46,6 +47,7 @@ class Installed:
     law: object = None           # the contact law and damping of the run (the solver's, for explicit runs)
     damping: object = None
     held: np.ndarray = None      # (n,) bool: particles a static solve held (rattlers, load-driven mechanisms)
+    stiffness: np.ndarray = None  # (3, 3) the packing's measured response s = C e [Pa] (static runs asked for it)
 
     @property
     def n_broken(self):
@@ -61,8 +63,8 @@ class Strategy:
     ----------
     name : str
     install : callable
-        ``install(zone, kn, kt_kn, scene, strategy=name, track=None, progress=None, relax_ratio=None)
-        -> Installed``.
+        ``install(zone, kn, kt_kn, scene, strategy=name, track=None, progress=None, relax_ratio=None,
+        stiffness=False) -> Installed``.
     explicit : bool
         It runs time steps (a time step, step counts, a stability limit).
     breakable : bool
@@ -81,7 +83,8 @@ class Strategy:
     moving: str = None
 
 
-def install_explicit(zone, kn, kt_kn, scene, strategy="A", track=None, progress=None, relax_ratio=None):
+def install_explicit(zone, kn, kt_kn, scene, strategy="A", track=None, progress=None, relax_ratio=None,
+                     stiffness=False):
     """Strategies A and B: kinematic loading to the current configuration, then relaxation (steps 4, 6, 7).
 
     Parameters
@@ -102,6 +105,9 @@ def install_explicit(zone, kn, kt_kn, scene, strategy="A", track=None, progress=
     relax_ratio : float, optional
         Unbalanced-force ratio that ends the relaxation (default
         :data:`RELAX_RATIO`; the trade-off benchmark varies it).
+    stiffness : bool
+        Accepted as by every installer; an explicit run measures no
+        stiffness (``Installed.stiffness`` is None).
 
     Returns
     -------
@@ -147,7 +153,7 @@ def install_explicit(zone, kn, kt_kn, scene, strategy="A", track=None, progress=
 
 
 def install_static(zone, kn, kt_kn, scene, strategy="static", track=None, progress=None, relax_ratio=None,
-                   lever="contact", newton=True):
+                   stiffness=False, lever="contact", newton=True):
     """Strategy ``static``: the relaxed state solved directly, as the linear equilibrium of the bonds.
 
     The boundary particles get their target displacement, the others (and all
@@ -161,25 +167,30 @@ def install_static(zone, kn, kt_kn, scene, strategy="static", track=None, progre
     (:data:`STRATEGIES`); a static solve has no time history to follow.
     ``newton`` (contact lever only): correct the linear state to the
     geometrically exact equilibrium of the explicit law (:func:`_newton`).
+    ``stiffness``: also measure the packing's response to uniform strains
+    on the same factorisation
+    (:func:`coupling.physics.compliance.effective_stiffness`).
     """
     from dem.static import StaticSystem, static_micro_stress, static_pair_forces
 
     a, law, damp = make_assembly(zone, kn, kt_kn, scene)
     system = StaticSystem(a, law, fixed=zone.boundary, lever=lever)
-    sol = system.solve((zone.x_target - zone.x_free)[zone.boundary], gravity=zone.gravity)
+    given = (zone.x_target - zone.x_free)[zone.boundary]
+    sol = system.solve(given, gravity=zone.gravity)
+    r_rve = scene["install"]["rve_factor"] * zone.r.max()
+    C = effective_stiffness(system, a, law, zone.loops, r_rve, given, zone.gravity) if stiffness else None
     micro = dstress.voigt(static_micro_stress(a, law, sol))
     pi, pj, _, force = static_pair_forces(a, law, sol)
     _continuable(a, zone, law, sol)
     if newton and lever == "contact":      # the explicit law's own equilibrium at the installed positions
         pi, pj, force, micro = _newton(a, law, system, sol)
-    r_rve = scene["install"]["rve_factor"] * zone.r.max()
     averaged = dstress.rve_average(a.x, a.r, micro, zone.loops, r_rve)
     if progress:
         progress(1.0)
     quasi = sol.residual <= 1e-6
     return Installed(a, None, micro, averaged, r_rve, 0, None, quasi, float(sol.residual), {},
                      forces=(pi, pj, force), n_overloaded=overloaded(a.x, pi, pj, force, law), law=law,
-                     damping=damp, held=sol.held.copy())
+                     damping=damp, held=sol.held.copy(), stiffness=C)
 
 
 #: Newton steps taking the linear static state to the geometrically exact equilibrium of the bonds

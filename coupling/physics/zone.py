@@ -33,9 +33,6 @@ class Zone:
     boundary : (n,) bool
         Particles held during relaxation: touching the boundary (within the
         bond tolerance), except where the far field's edge is traction-free.
-    free_surface : (n,) bool
-        Particles touching a traction-free edge (the ground surface, an
-        opening of the far-field mesh): free like the interior.
     density : float
         Particle density rho / (1 - porosity) [kg/m^3].
     gravity : bool
@@ -45,6 +42,12 @@ class Zone:
     dmap : AffineMap or FieldMap
     seconds : float
         Packing time [s].
+    free_surface : (n,) bool
+        Particles touching a traction-free edge (the ground surface, an
+        opening of the far-field mesh): free like the interior.
+    correction : coupling.physics.compliance.StrainCorrection or None
+        The uniform strain the calibration added to the inverse displacement
+        (``x_free`` and ``free`` include it; None: none added).
     """
 
     loops: list
@@ -59,6 +62,7 @@ class Zone:
     dmap: object
     seconds: float = 0.0
     free_surface: np.ndarray = None
+    correction: object = None
 
 
 def prepare_zone(plan):
