@@ -3,7 +3,9 @@
 Needs Debian's ``paraview python3-paraview`` (``.ci/run`` installs them); the render check also needs
 ``xvfb-run``. Without them the tests are skipped, saying so.
 """
+import itertools
 import json
+import os
 import shutil
 import subprocess
 
@@ -91,12 +93,27 @@ def test_interface_and_farfield(outputs):
     compare(seen["farfield.vtu"], written(out / "farfield.vtu"), "cell")
 
 
+def rendered(*args):
+    """pvpython under a virtual X server of its own. ``xvfb-run -a`` starts at display :99 each time, and a
+    server still shutting down there after the previous render made the next one fail "bad X server
+    connection. DISPLAY=:99" (seen in CI): each run starts its search at a fresh number, and a run that
+    could not reach its server is tried again (the render itself is judged by the caller, unchanged)."""
+    for _ in range(3):
+        p = subprocess.run(["xvfb-run", "-a", "-n", str(next(_DISPLAYS)), PVPYTHON, *map(str, args)],
+                           capture_output=True, text=True, timeout=300)
+        if p.returncode == 0 or "X server" not in p.stderr:
+            break
+    return p
+
+
+_DISPLAYS = itertools.count(100 + 7 * (os.getpid() % 1000))
+
+
 @pytest.mark.skipif(shutil.which("xvfb-run") is None, reason="xvfb-run is not installed (Debian: xvfb)")
 def test_render_through_paraview(outputs, tmp_path):
     out = outputs[0]
     png = tmp_path / "tunnel.png"
-    p = subprocess.run(["xvfb-run", "-a", PVPYTHON, str(script("render_tunnel.py")), str(out), str(png)],
-                       capture_output=True, text=True, timeout=300)
+    p = rendered(script("render_tunnel.py"), out, png)
     assert p.returncode == 0 and png.is_file(), p.stderr
     from _figures import count, read
     img = read(png)
@@ -138,8 +155,7 @@ def test_excavation_outputs_read_as_written(excavated):
 def test_render_the_excavation_through_paraview(excavated, tmp_path):
     out = excavated[0]
     png = tmp_path / "excavation.png"
-    p = subprocess.run(["xvfb-run", "-a", PVPYTHON, str(script("render_excavation.py")), str(out), str(png)],
-                       capture_output=True, text=True, timeout=300)
+    p = rendered(script("render_excavation.py"), out, png)
     assert p.returncode == 0 and png.is_file(), p.stderr
     from _figures import count, read
     img = read(png)
