@@ -30,6 +30,7 @@ __all__ = [
     "reaction_correction",
     "rve_average",
     "rve_solid_fraction",
+    "rve_mean_weights",
     "statistics",
     "interior_mask",
 ]
@@ -332,6 +333,23 @@ def rve_solid_fraction(x, r, loops, r_rve, points=None):
     x, r, k, q, p, w, area = _rve_setup(x, r, loops, r_rve, points)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(area > 0, np.bincount(q, weights=w, minlength=k) / area, np.nan)
+
+
+def rve_mean_weights(x, r, loops, r_rve):
+    """Weights ``W`` (n,) with ``W @ sigma`` = the mean of :func:`rve_average` over the particles whose
+    RVE meets the domain, for any per-particle quantity ``sigma`` (n, ...) [1].
+
+    The mean of the RVE averages is linear in the micro stresses; with the
+    weights, several stress states of the same particles are averaged for
+    the cost of one RVE set-up. Arguments as for :func:`rve_average` (RVEs
+    at the particle centres). All zeros where no RVE meets the domain.
+    """
+    x, r, k, q, p, w, area = _rve_setup(x, r, loops, r_rve, None)
+    ok = area > 0
+    if not ok.any():
+        return np.zeros(len(x))
+    keep = ok[q]
+    return np.bincount(p[keep], weights=w[keep] / area[q[keep]], minlength=len(x)) / np.count_nonzero(ok)
 
 
 # ------------------------------------------------------------- statistics

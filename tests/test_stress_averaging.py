@@ -370,3 +370,19 @@ def test_interior_mask():
     pts = np.array([[0.5, 0.5], [0.2, 0.2], [0.05, 0.5], [0.5, 0.67], [0.5, 0.75], [1.5, 0.5]])
     np.testing.assert_array_equal(stress.interior_mask(pts, loops, 0.1),
                                   [False, True, False, False, True, False])
+
+
+def test_rve_mean_weights_give_the_mean_of_the_rve_averages():
+    """W @ sigma equals the mean of rve_average over the RVEs that meet the domain, for any sigma; the
+    weights of a uniform field sum to the mean solid fraction (voids count)."""
+    x, r = random_discs(200, (1.0, 0.7), 0.01, 0.03, seed=4)
+    loop = [np.array([[0.1, 0.05], [0.95, 0.1], [0.8, 0.65], [0.3, 0.6], [0.45, 0.35]])]   # non-convex
+    w = stress.rve_mean_weights(x, r, loop, 0.08)
+    sigma = np.random.default_rng(1).normal(size=(len(r), 3)) * 1e6
+    avg = stress.rve_average(x, r, sigma, loop, 0.08)
+    ok = ~np.isnan(avg[:, 0])
+    assert 0 < ok.sum() < len(r)
+    np.testing.assert_allclose(w @ sigma, avg[ok].mean(axis=0), rtol=1e-12, atol=1e-6)
+    fraction = stress.rve_solid_fraction(x, r, loop, 0.08)
+    assert w.sum() == pytest.approx(np.nanmean(fraction), rel=1e-12)
+    assert not np.any(stress.rve_mean_weights(x, r, [loop[0] + 10.0], 0.08))

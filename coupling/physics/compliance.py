@@ -117,10 +117,11 @@ def effective_stiffness(system, assembly, law, loops, r_rve, displacement=None, 
     x, fixed = assembly.x, system.prescribed
     xb = x[fixed] - x[fixed].mean(axis=0)
     base = np.zeros_like(xb) if displacement is None else np.asarray(displacement, float)
+    weights = dstress.rve_mean_weights(x, assembly.r, loops, r_rve)        # one RVE set-up for every state
 
     def means(u):
         sol = system.solve(u, gravity=gravity)
-        return mean_averaged(x, assembly.r, dstress.voigt(static_micro_stress(assembly, law, sol)), loops, r_rve)
+        return weights @ dstress.voigt(static_micro_stress(assembly, law, sol))
 
     size = np.abs(base - base.mean(axis=0)).max(initial=0.0) / max(np.abs(xb).max(initial=0.0), 1e-300)
     step = PROBE_FRACTION * size if size > 0 else PROBE_STRAIN
