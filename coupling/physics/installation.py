@@ -12,10 +12,11 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dem import stress as dstress
+from fem.elasticity import strain_from_stress
 
 from . import handover
 from .calibration import calibrate
-from .compliance import isotropic_stiffness, rock_moduli, tensor
+from .compliance import tensor
 from .statistics import StateStatistics
 from .strategies import install
 from .zone import prepare_zone
@@ -191,8 +192,7 @@ def correction_size(installation):
     if c is None or not np.any(c.strain):
         return 0.0
     m = installation.plan.scene["material"]
-    target = np.linalg.solve(isotropic_stiffness(*rock_moduli(m["E"], m["nu"])), installation.stats.target)
-    size = float(np.linalg.norm(tensor(target)))
+    size = float(np.linalg.norm(tensor(strain_from_stress(installation.stats.target, m["E"], m["nu"]))))
     return float(np.linalg.norm(tensor(c.strain)) / size) if size > 0 else float("inf")
 
 
