@@ -265,7 +265,7 @@ def test_brittle_bonds_break_about_the_wall_and_the_wall_converges_more(tmp_path
     of the wall), grows stage by stage, and the wall moves more than with unbreakable bonds."""
     import dem
     elastic = excavate_scene(hydrostatic_scene(math.inf, math.inf), out=tmp_path / "elastic", progress=False)
-    brittle = excavate_scene(hydrostatic_scene(2.0e5, 4.0e5), out=tmp_path / "brittle", progress=False)
+    brittle = excavate_scene(hydrostatic_scene(2.1e5, 4.2e5), out=tmp_path / "brittle", progress=False)
     assert elastic.report["converged"] and brittle.report["converged"], brittle.report["reason"]
     totals = [s["n_broken_total"] for s in brittle.report["stages"]]
     assert totals[0] == 0 and totals == sorted(totals) and totals[-1] >= 50

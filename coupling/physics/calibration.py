@@ -252,6 +252,8 @@ def calibrate(plan, zone, run, observe=None):
     :data:`MODULI_TOLERANCE`), and a uniform strain added to the inverse
     displacement, ``C^-1 (target - averaged)``, takes all three averaged
     means onto the target (:class:`coupling.physics.compliance.StrainCorrection`).
+    A zone with a traction-free edge (``zone.free_surface``) measures no
+    response: its tuning is on the averaged means alone.
 
     Parameters
     ----------
@@ -279,10 +281,15 @@ def calibrate(plan, zone, run, observe=None):
     tuning = _Tuning(plan, zone) if s_in["calibrate"] else None
     steps = []
 
+    # the response to a strain of the held rim is the material's only where the rim is held all round: with a
+    # traction-free edge (the ground surface, an opening of the far field) it is the zone's, softer by its free
+    # edge (18 % on a zone with an opening), and the tuning keeps to the averaged means
+    measure = bool(tuning) and not (zone.free_surface is not None and zone.free_surface.any())
+
     def one(method):
         kn, kt_kn = (tuning.kn, tuning.kt_kn) if tuning else (plan.kn, plan.kt_kn)
         z = tuning.correction.apply(zone) if tuning and np.any(tuning.correction.strain) else zone
-        result = run(method, kn, kt_kn, z, bool(tuning) and method == "static")
+        result = run(method, kn, kt_kn, z, measure and method == "static")
         stats = summary(z, result, plan.target)
         moduli = None if result.stiffness is None else np.array(plane_strain_constants(*isotropic_part(result.stiffness)))
         step = CalibrationStep(kn, kt_kn, stats.averaged.mean, stats.relative_norm, int(result.steps), method,
