@@ -21,7 +21,7 @@ from ..excavation.stages import Settings, excavate
 from ..physics import state as states
 from ..physics.installation import Snapshot, install_scene, status
 from ..report import plots, vtk
-from ..report.files import write_json
+from ..report.files import write_report
 from ..report.folder import output_folder
 from ..report.progress import Progress
 from ..scene import input_files, load_scene
@@ -96,9 +96,7 @@ def excavate_scene(source, out=None, start=None, progress=True, farfield=None):
         report["timing"] = {"start_s": t_start_done - t_start, "setup_s": ex.seconds["setup"],
                             "stages_s": ex.seconds["stages"], "output_s": time.perf_counter() - t_out}
         report["timing"]["total_s"] = time.perf_counter() - t_start
-        report["files"] = sorted([p.name for p in stage.iterdir() if not p.name.startswith(".")] + ["report.json"])
-        write_json(stage / "report.json", report)
-        bar.done(f"{len(report['files'])} files")
+        bar.done(f"{len(write_report(stage, report))} files")
     return ExcavationResult(report, ex)
 
 

@@ -11,7 +11,7 @@ from ..physics.compliance import correction_of
 from ..physics.installation import install_scene, rve_size_study, status, warnings
 from ..physics.statistics import packing_figures
 from ..report import plots, vtk
-from ..report.files import write_json
+from ..report.files import write_report
 from ..report.folder import output_folder
 from ..report.progress import Progress
 from ..scene import input_files, load_scene
@@ -70,9 +70,7 @@ def run_scene(source, out=None, progress=True, farfield=None):
                             "output_s": 0.0}
         report["timing"]["output_s"] = time.perf_counter() - t_out
         report["timing"]["total_s"] = time.perf_counter() - t_start
-        report["files"] = sorted([p.name for p in stage.iterdir() if not p.name.startswith(".")] + ["report.json"])
-        write_json(stage / "report.json", report)
-        bar.done(f"{len(report['files'])} files")
+        bar.done(f"{len(write_report(stage, report))} files")
     return RunResult(report, installed)
 
 

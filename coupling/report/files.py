@@ -29,6 +29,15 @@ def write_json(path, data):
     Path(path).write_text(json.dumps(jsonable(data), indent=2, allow_nan=False) + "\n")
 
 
+def write_report(stage, report):
+    """Write ``report.json`` into the output folder ``stage``, its ``files`` key listing every file there
+    (hidden ones aside, report.json included); returns that list."""
+    stage = Path(stage)
+    report["files"] = sorted([p.name for p in stage.iterdir() if not p.name.startswith(".")] + ["report.json"])
+    write_json(stage / "report.json", report)
+    return report["files"]
+
+
 def json_line(row):
     """One JSON object on one line; a non-finite number is written as null."""
     return json.dumps(jsonable(row), allow_nan=False)
