@@ -279,6 +279,8 @@ def _dispatch(args):
         print(f"insitu: numerical instability: {one_line(str(e))}", file=sys.stderr)
         return 4
     except _input_errors() as e:
+        if _signal_behind(e) is not None:   # a Ctrl-C that surfaced as a ValueError is still a Ctrl-C
+            raise
         raise InputError(str(e)) from None
 
 
@@ -301,7 +303,7 @@ def main(argv=None):
     except InputError as e:
         print(f"insitu: {one_line(str(e))}", file=sys.stderr)
         return 2
-    except (KeyboardInterrupt, Terminated, SystemError) as e:
+    except BaseException as e:       # a signal may arrive wrapped (RuntimeError from __set_name__, SystemError)
         why = _signal_behind(e)
         if why is None:
             raise

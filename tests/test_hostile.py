@@ -332,6 +332,31 @@ def test_ctrl_c_while_the_imports_run_is_one_line(tmp_path, delay):
     assert p.returncode == 130 and "insitu: interrupted" in err, (p.returncode, err)
 
 
+@pytest.mark.parametrize("wrapper", [RuntimeError, SystemError, ValueError])
+def test_a_ctrl_c_that_surfaces_wrapped_is_still_a_ctrl_c(monkeypatch, capsys, wrapper):
+    """A SIGINT during a class body's ``__set_name__`` reaches us as a RuntimeError caused by the
+    KeyboardInterrupt (seen in numba's import on CI); whatever wraps it, the exit is 130 and one line."""
+    import coupling.cli as cli
+
+    def interrupted(args):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as e:
+            raise wrapper("Error calling __set_name__") from e
+
+    monkeypatch.setattr(cli, "build_parser", lambda: _parser_running(interrupted))
+    assert cli.main(["go"]) == 130
+    assert capsys.readouterr().err == "insitu: interrupted\n"
+
+
+def _parser_running(func):
+    import argparse
+    parser = argparse.ArgumentParser(prog="insitu")
+    parser.add_argument("word")
+    parser.set_defaults(func=func)
+    return parser
+
+
 # ------------------------------------------------------------------ check and run agree
 @pytest.mark.parametrize("change, key", [
     ({"particles": "mean_radius = 1000.0"}, "particles.mean_radius"),
