@@ -93,32 +93,37 @@ def bench_coupling(n, edge=15.0, steps=None, repeat=3, seed=0):
     rng = np.random.default_rng(seed)
     g = rng.standard_normal((2 * k, 2 * k))
     stiffness = 1e10 * (g @ g.T / (2 * k) + np.eye(2 * k))
-    seconds = {}
-    for case in ("held", "coupled"):
-        a = Assembly.from_discs(x, r, 2700.0)
-        bond(a, 0.2 * r.min())
-        masters = None
-        if case == "held":
-            a.fix(np.isin(np.arange(n), rim))
-        else:
-            mass = np.bincount(np.concatenate([left, (left + 1) % k]),
-                               np.concatenate([(1 - t) * a.mass[rim], t * a.mass[rim]]), minlength=k)
-            masters = Masters(rim, np.column_stack([left, (left + 1) % k]), np.column_stack([1 - t, t]),
-                              stiffness, np.zeros((k, 2)), np.maximum(mass, a.mass.min()))
-        solver = ExplicitSolver(a, ContactLaw(1e10, 2.5e9), Damping(0.4, 0.4, 0.8, 0.8), masters=masters,
-                                dt=None)
-        a.v[:] = np.random.default_rng(seed).normal(0.0, 1e-6, a.v.shape)   # the same small motion in both
-        solver.run(min(100, steps))
-        best = float("inf")
-        for _ in range(max(int(repeat), 1)):
+    solvers = {case: _coupling_case(case, x, r, rim, left, t, k, stiffness, seed) for case in ("held", "coupled")}
+    for solver in solvers.values():
+        solver.run(min(100, steps))                 # warm-up: compilation, caches
+    seconds = {case: float("inf") for case in solvers}
+    for _ in range(max(int(repeat), 1)):           # interleaved, so that a slow spell of the machine hits both
+        for case, solver in solvers.items():
             t0 = time.perf_counter()
             solver.run(steps, monitor_every=100)
-            best = min(best, time.perf_counter() - t0)
-        seconds[case] = best
+            seconds[case] = min(seconds[case], time.perf_counter() - t0)
     return {"bench": "coupling", "particles": int(n), "slaves": int(len(rim)), "masters": int(k), "steps": steps,
             "seconds_held": float(f"{seconds['held']:.6g}"), "seconds_coupled": float(f"{seconds['coupled']:.6g}"),
             "coupling_fraction": float(f"{seconds['coupled'] / seconds['held'] - 1.0:.4g}"),
             "threads": int(numba.get_num_threads())}
+
+
+def _coupling_case(case, x, r, rim, left, t, k, stiffness, seed):
+    """The solver of one case of :func:`bench_coupling`: the rim held, or driven by the masters."""
+    n = len(r)
+    a = Assembly.from_discs(x, r, 2700.0)
+    bond(a, 0.2 * r.min())
+    masters = None
+    if case == "held":
+        a.fix(np.isin(np.arange(n), rim))
+    else:
+        mass = np.bincount(np.concatenate([left, (left + 1) % k]),
+                           np.concatenate([(1 - t) * a.mass[rim], t * a.mass[rim]]), minlength=k)
+        masters = Masters(rim, np.column_stack([left, (left + 1) % k]), np.column_stack([1 - t, t]),
+                          stiffness, np.zeros((k, 2)), np.maximum(mass, a.mass.min()))
+    solver = ExplicitSolver(a, ContactLaw(1e10, 2.5e9), Damping(0.4, 0.4, 0.8, 0.8), masters=masters, dt=None)
+    a.v[:] = np.random.default_rng(seed).normal(0.0, 1e-6, a.v.shape)   # the same small motion in both
+    return solver
 
 
 def _rim_parameter(p, lo, hi):

@@ -155,14 +155,22 @@ def scaled_mass(assembly, law, masters, dt, alpha, margin=0.5):
 
 
 # ------------------------------------------------------------------ kernels
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, fastmath={"reassoc"})
 def rock_force(stiffness, force0, u, fm):
-    """``fm = force0 - S u`` (k, 2) [N/m]: the dense product, row by row in parallel (memory bound)."""
+    """``fm = force0 - S u`` (k, 2) [N/m]: the dense product, row by row in parallel (memory bound).
+
+    Each row is one contiguous dot product with the flattened ``u``; only
+    reassociation is allowed (so the row's sum vectorises; NaN and inf still
+    propagate), and a row is summed by one thread in a fixed order, so the
+    result does not depend on the thread count.
+    """
     k = force0.shape[0]
+    uf = u.ravel()
     for i in numba.prange(2 * k):
+        row = stiffness[i]
         acc = 0.0
-        for b in range(k):
-            acc += stiffness[i, 2 * b] * u[b, 0] + stiffness[i, 2 * b + 1] * u[b, 1]
+        for j in range(2 * k):
+            acc += row[j] * uf[j]
         fm[i // 2, i % 2] = force0[i // 2, i % 2] - acc
 
 
