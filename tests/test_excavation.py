@@ -126,10 +126,30 @@ def check_against_reference(ex, report, ref, zone_reach, farfield_bound=0.05):
 
 
 @pytest.mark.slow
-def test_an_elastic_circular_tunnel_coupled_to_the_far_field_matches_the_continuum(installed, tmp_path):
-    res = excavate_scene(tunnel_scene(), out=tmp_path / "exc", start=installed, progress=False)
+def test_the_static_stages_end_where_the_explicit_stages_end(installed, tmp_path):
+    """The elastic excavation solved by Newton steps on the factorised coupled network and relaxed in time
+    steps: the same stage states (the static path is the explicit equilibrium, found without steps)."""
+    runs = {m: excavate_scene(tunnel_scene(method=m), out=tmp_path / m, start=installed, progress=False)
+            for m in ("static", "explicit")}
+    st, ex = (runs[m].excavation for m in ("static", "explicit"))
+    assert st.method == "static" and ex.method == "explicit"
+    assert all(s["steps"] <= 3 for s in runs["static"].report["stages"])
+    for a, b in zip(st.stages, ex.stages):
+        rms = np.sqrt(np.mean(np.sum(b.displacement ** 2, axis=1)))
+        assert np.sqrt(np.mean(np.sum((a.displacement - b.displacement) ** 2, axis=1))) <= 0.01 * rms
+        assert np.sqrt(np.mean((a.micro - b.micro) ** 2)) <= 0.002 * SIGMA_V      # measured 3e-4, 4e-4
+        for k in a.convergence:
+            assert a.convergence[k] == pytest.approx(b.convergence[k], abs=0.01 * b.convergence["crown"])
+    u = ex.rock.masters.u
+    assert np.abs(st.rock.masters.u - u).max() <= 0.01 * np.abs(u).max()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["static", "explicit"])
+def test_an_elastic_circular_tunnel_coupled_to_the_far_field_matches_the_continuum(installed, tmp_path, method):
+    res = excavate_scene(tunnel_scene(method=method), out=tmp_path / "exc", start=installed, progress=False)
     ex, report = res.excavation, res.report
-    assert report["converged"] and report["boundary"] == "farfield"
+    assert report["converged"] and report["boundary"] == "farfield" and report["method"] == method
     check_against_reference(ex, report, the_reference("circle"), RADIUS + 1.0)
     # the wall: the discs the core touched, their surfaces about the outline on average
     assert abs(report["wall"]["effective_radius"] - RADIUS) <= 0.5 * 0.025
@@ -283,6 +303,25 @@ def test_brittle_bonds_break_about_the_wall_and_the_wall_converges_more(tmp_path
     for s in ex.stages:
         assert np.all(np.isfinite(s.x)) and np.all(np.isfinite(s.micro))
     assert "state" in (tmp_path / "brittle" / "bonds.vtp").read_bytes().decode("latin-1")
+
+
+@pytest.mark.slow
+def test_an_elastic_solve_that_would_break_bonds_is_not_converged_and_auto_steps_instead(tmp_path):
+    """Strengths the excavation exceeds: ``method = "static"`` (elastic) names the stages and the
+    overloaded bonds and is not converged (exit 3); ``auto`` relaxes in time steps and says why."""
+    scene = hydrostatic_scene(2.1e5, 4.2e5)
+    run_scene(scene, out=tmp_path / "run", progress=False)
+    scene["excavation"]["method"] = "static"
+    p = write_scene(tmp_path / "s.toml", scene)
+    r = insitu("excavate", p, "--from", tmp_path / "run", "--out", tmp_path / "static", cwd=tmp_path)
+    report = json.loads((tmp_path / "static" / "report.json").read_text())
+    assert r.returncode == 3 and not report["converged"] and report["method"] == "static"
+    assert "beyond the [contact] strengths" in report["reason"] and "stage 3" in report["reason"]
+    assert report["stages"][-1]["n_overloaded"] > 0 and all(s["n_broken"] == 0 for s in report["stages"])
+    scene["excavation"]["method"] = "auto"
+    auto = excavate_scene(scene, out=tmp_path / "auto", start=tmp_path / "run", progress=False).report
+    assert auto["method"] == "explicit" and "beyond the strengths" in auto["method_why"]
+    assert auto["converged"] and auto["stages"][-1]["n_broken_total"] > 0
 
 
 @pytest.mark.slow

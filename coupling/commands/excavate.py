@@ -161,13 +161,21 @@ def make_report(plan, installed, installation, ex, start):
     reasons, warnings = [], []
     stages = [{"lambda": s.lam, "steps": s.steps, "unbalanced_ratio": s.unbalanced_ratio,
                "quasi_static": s.quasi_static, "n_broken": s.n_broken, "n_broken_total": s.n_broken_total,
+               "n_overloaded": s.n_overloaded,
                "convergence": s.convergence, "force_balance_error": s.force_balance, "seconds": s.seconds}
               for s in ex.stages]
     late = [f"{k + 1} (λ = {s.lam:g}, ratio {s.unbalanced_ratio:.2e})" for k, s in enumerate(ex.stages)
             if not s.quasi_static]
-    if late:
+    if late and ex.method == "static":
+        reasons.append(f"stage {', '.join(late)}: the Newton steps on the factorised network reached no "
+                       f"equilibrium (until_ratio {scene['excavation']['until_ratio']:g})")
+    elif late:
         reasons.append(f"stage {', '.join(late)} reached no quasi-static state within excavation.max_steps "
                        f"= {scene['excavation']['max_steps']} (until_ratio {scene['excavation']['until_ratio']:g})")
+    over = [f"{k + 1} (λ = {s.lam:g}, {s.n_overloaded} bonds)" for k, s in enumerate(ex.stages) if s.n_overloaded]
+    if over:
+        reasons.append(f"excavation.method = 'static' is elastic, but stage {', '.join(over)} loads bonds beyond "
+                       "the [contact] strengths (they would break): use method = \"explicit\" or \"auto\"")
     inst_report = None
     if installation is not None:
         ok, why = status(installation)
@@ -186,6 +194,7 @@ def make_report(plan, installed, installation, ex, start):
                     "probes": {p.name: {"point": p.point, "inward": p.inward} for p in ex.probes}},
         "wall": ex.wall_geometry, "n_removed": ex.n_core, "n_particles": int(ex.assembly.n),
         "boundary": scene["excavation"]["boundary"],
+        "method": ex.method, "method_why": ex.method_why,
         "coupling": None if rock is None else {
             "n_interface_nodes": int(rock.masters.k), "n_slaves": int(len(rock.masters.slaves)),
             "order": int(installed.handover.order), "n_mass_scaled": rock.n_scaled,

@@ -27,6 +27,7 @@ from dem.solver import pair_forces_at
 
 from ..physics.installation import silent
 from . import opening as openings
+from . import static
 from .rock import fixed_balance, force_balance, link
 
 #: steps between the monitors of a stage (the quasi-static check)
@@ -45,13 +46,14 @@ class Settings:
     max_steps: int
     dt_safety: float
     allow_unstable: bool
+    method: str = "explicit"
 
     @classmethod
     def of(cls, scene):
         """The settings of a validated scene."""
         e, i = scene["excavation"], scene["install"]
         return cls(tuple(e["stages"]), e["boundary"], e["until_ratio"], e["max_steps"], i["dt_safety"],
-                   i["allow_unstable"])
+                   i["allow_unstable"], e["method"])
 
 
 @dataclass
@@ -59,7 +61,9 @@ class Stage:
     """One support fraction relaxed.
 
     ``convergence`` maps the probes (crown, invert, left, right) to the wall's
-    inward displacement since the installed state [m]; ``n_broken`` counts
+    inward displacement since the installed state [m]; ``steps`` are time
+    steps (explicit) or Newton steps (static); ``n_overloaded`` the bonds a
+    static stage loads beyond the strengths (which would break); ``n_broken`` counts
     the bonds that broke in this stage, ``n_broken_total`` since the
     installation; ``force_balance`` is the interface's (None without a far
     field); ``x``, ``velocity``, ``micro``, ``averaged``, ``displacement`` the
@@ -75,6 +79,7 @@ class Stage:
     convergence: dict
     force_balance: dict
     seconds: float
+    n_overloaded: int = 0
     x: np.ndarray = None
     velocity: np.ndarray = None
     micro: np.ndarray = None
@@ -104,6 +109,11 @@ class Excavation:
     probes : list of coupling.excavation.opening.Probe
     rock : coupling.excavation.rock.RockLink or None
     solver : dem.ExplicitSolver
+        On the final state (for a static excavation: its state at rest).
+    method : str
+        ``"explicit"`` or ``"static"``: how the stages were relaxed.
+    method_why : str
+        Why (``auto`` chose, or the scene asked).
     loops : list of (m, 2) arrays
         The excavated zone: the zone's loops and the opening as a hole.
     p0 : dict
@@ -125,6 +135,8 @@ class Excavation:
     loops: list
     p0: dict
     r_rve: float
+    method: str = "explicit"
+    method_why: str = ""
     seconds: dict = field(default_factory=dict)
 
 
@@ -141,6 +153,13 @@ def core_forces(a, law, core):
 
 def excavate(state, opening, settings, farfield=None, bars=silent):
     """Excavate ``opening`` from the installed ``state`` in the stages of ``settings``.
+
+    ``settings.method``: ``"explicit"`` relaxes each stage in time steps (bonds
+    may break); ``"static"`` solves each stage's elastic equilibrium with the
+    factorised coupled network (:mod:`.static`: bonds cannot break; a stage
+    that loads a bond beyond the strengths says so); ``"auto"`` takes the
+    static solve when no bond of it is overloaded in any stage (always with
+    unbreakable bonds) and the explicit stages otherwise.
 
     Parameters
     ----------
@@ -165,6 +184,32 @@ def excavate(state, opening, settings, farfield=None, bars=silent):
     dem.InstabilityError
         A stage diverged.
     """
+    if settings.method == "explicit":
+        return _excavate(state, opening, settings, farfield, bars, "explicit", "excavation.method = 'explicit'")
+    if settings.method == "static":
+        return _excavate(state, opening, settings, farfield, bars, "static", "excavation.method = 'static'")
+    try:
+        ex = _excavate(state, opening, settings, farfield, bars, "static",
+                       "auto: the elastic solution overloads no bond, so no bond breaks")
+    except np.linalg.LinAlgError as e:
+        return _excavate(state, opening, settings, farfield, bars, "explicit",
+                         f"auto: no static equilibrium ({' '.join(str(e).split())}); relaxed in time steps")
+    over = [(k, s) for k, s in enumerate(ex.stages) if s.n_overloaded]
+    late = [(k, s) for k, s in enumerate(ex.stages) if not s.quasi_static]
+    if over:
+        k, s = over[0]
+        why = (f"auto: the elastic solution loads {s.n_overloaded} bonds beyond the strengths at stage {k + 1} "
+               f"(λ = {s.lam:g}); bonds break, which the explicit stages follow")
+    elif late:
+        k, s = late[0]
+        why = (f"auto: the Newton steps reached no equilibrium at stage {k + 1} (λ = {s.lam:g}, ratio "
+               f"{s.unbalanced_ratio:.2e}); relaxed in time steps")
+    else:
+        return ex
+    return _excavate(state, opening, settings, farfield, bars, "explicit", why)
+
+
+def _excavate(state, opening, settings, farfield, bars, method, why):
     t0 = time.perf_counter()
     law, damping = state.law, state.damping
     full = state.assembly.copy()
@@ -201,7 +246,12 @@ def excavate(state, opening, settings, farfield=None, bars=silent):
     loops = [*state.loops, np.asarray(opening, float)[::-1]]
     out = Excavation([], a, ids, x_installed, wall, int(core.sum()),
                      openings.wall_geometry(a.x, a.r, wall, opening), probes, rock, solver, loops,
-                     _p0(state, full, core, probes), state.rve_radius)
+                     _p0(state, full, core, probes), state.rve_radius, method, why)
+    relax = _explicit_relaxation(solver, settings)
+    if method == "static":
+        bar = bars("factorise")
+        relax = static.relaxation(a, law, masters, settings)
+        bar.done(f"{relax.system.n_unknowns} unknowns")
     f0, t0_ext = a.f_ext.copy(), a.t_ext.copy()
     out.seconds["setup"] = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -209,24 +259,33 @@ def excavate(state, opening, settings, farfield=None, bars=silent):
         bar = bars(f"stage {k + 1} λ={lam:g}")
         a.f_ext[:] = f0 + lam * f_wall[:, :2]
         a.t_ext[:] = t0_ext + lam * f_wall[:, 2]
-        out.stages.append(_stage(solver, lam, settings, near, probes, x_installed, rock, state, slaves, bar,
-                                 out))
+        t = time.perf_counter()
+        broken_before = int(np.count_nonzero(a.state == dem.BROKEN))
+        steps, ratio, reached, n_over = relax(bar)
+        out.stages.append(_measure(out, lam, steps, ratio, reached, n_over, near, state, slaves, broken_before, t))
         s = out.stages[-1]
-        bar.done(f"{s.steps} steps, ratio {s.unbalanced_ratio:.2e}, {s.n_broken} bonds broke")
+        bar.done(f"{s.steps} {'Newton' if method == 'static' else ''} steps, ratio {s.unbalanced_ratio:.2e}, "
+                 + (f"{s.n_overloaded} bonds overloaded" if method == "static" else f"{s.n_broken} bonds broke"))
     out.seconds["stages"] = time.perf_counter() - t1
     return out
 
 
-def _stage(solver, lam, settings, near, probes, x_installed, rock, state, slaves, bar, out):
-    t = time.perf_counter()
-    a = solver.a
-    broken_before = int(np.count_nonzero(a.state == dem.BROKEN))
-    steps_before = solver.steps
-    reached = solver.run(settings.max_steps, monitor_every=MONITOR_EVERY, until_ratio=settings.until_ratio,
-                         progress=lambda k, n: bar.update(k / n))
-    ratio = solver.history.unbalanced_ratio[-1] if solver.history.unbalanced_ratio else solver.unbalanced_ratio()
-    d = a.x - x_installed
-    conv = {p.name: float(np.mean(d[ids] @ p.inward)) for p, ids in zip(probes, near)}
+def _explicit_relaxation(solver, settings):
+    """A stage relaxed in time steps: (steps, ratio, reached, 0) for a progress bar."""
+    def relax(bar):
+        steps_before = solver.steps
+        reached = solver.run(settings.max_steps, monitor_every=MONITOR_EVERY, until_ratio=settings.until_ratio,
+                             progress=lambda k, n: bar.update(k / n))
+        ratio = solver.history.unbalanced_ratio[-1] if solver.history.unbalanced_ratio else solver.unbalanced_ratio()
+        return solver.steps - steps_before, float(ratio), bool(reached or ratio < settings.until_ratio), 0
+    return relax
+
+
+def _measure(out, lam, steps, ratio, reached, n_over, near, state, slaves, broken_before, t):
+    """The :class:`Stage` of the state now."""
+    solver, rock, a = out.solver, out.rock, out.assembly
+    d = a.x - out.x_installed
+    conv = {p.name: float(np.mean(d[ids] @ p.inward)) for p, ids in zip(out.probes, near)}
     if rock is not None:
         fb = force_balance(rock, a, solver.law)
     elif state.handover is not None:
@@ -236,9 +295,8 @@ def _stage(solver, lam, settings, near, probes, x_installed, rock, state, slaves
     micro = dstress.voigt(solver.micro_stress(corrected=True))
     averaged = dstress.rve_average(a.x, a.r, micro, out.loops, out.r_rve)
     broken = int(np.count_nonzero(a.state == dem.BROKEN))
-    return Stage(float(lam), solver.steps - steps_before, float(ratio), bool(reached or ratio < settings.until_ratio),
-                 broken - broken_before, broken, conv, fb, time.perf_counter() - t, a.x.copy(), a.v.copy(), micro,
-                 averaged, d)
+    return Stage(float(lam), int(steps), float(ratio), bool(reached), broken - broken_before, broken, conv, fb,
+                 time.perf_counter() - t, int(n_over), a.x.copy(), a.v.copy(), micro, averaged, d)
 
 
 def _p0(state, full, core, probes):

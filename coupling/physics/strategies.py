@@ -211,21 +211,15 @@ def _newton(a, law, system, sol):
         The bonds carrying force, the force on pi from pj [N/m], and the
         corrected micro stress (n, 3) [Pa] of the corrected state.
     """
+    from dem.static import apply_increment
     from dem.solver import pair_forces_at, resultants
-    from dem.stiffness import pair_geometry
 
     free = ~(a.kinematic | sol.held)
     for _ in range(NEWTON_STEPS):
         r = resultants(a, law)
         r[~free, :2] = 0.0
         r[a.rot_fixed, 2] = 0.0
-        d = system.correct(r)
-        bonds = sol.bonds
-        pi, pj = a.pi[bonds], a.pj[bonds]
-        _, t, ai, aj = pair_geometry(a.x, a.r, pi, pj)
-        a.ut[bonds] += np.einsum("ij,ij->i", d[pj, :2] - d[pi, :2], t) - aj * d[pj, 2] - ai * d[pi, 2]
-        a.x += d[:, :2]
-        a.theta += d[:, 2]
+        apply_increment(a, system.correct(r), sol.bonds)
     r = resultants(a, law)
     held = a.kinematic | sol.held
     a.reaction = np.where(held[:, None], -r[:, :2], 0.0)

@@ -266,6 +266,10 @@ SCHEMA = {
         "boundary": (_choice("farfield", "fixed"), "farfield",
             '-', '`farfield`: the zone coupled to the elastic far field through the hand-over (needs a far-field '
              'mesh locating the zone); `fixed`: its boundary particles held where they were installed'),
+        "method": (_choice("auto", "static", "explicit"), "auto",
+            '-', 'how each stage reaches equilibrium: `explicit` in time steps (bonds may break), `static` by '
+             'Newton steps on the factorised network (elastic: bonds cannot break; a bond loaded beyond the '
+             'strengths is reported, exit 3), `auto` static unless its elastic state overloads a bond'),
         "until_ratio": (_number(0.0, 1.0, lo_open=True, hi_open=True), 1e-4,
             '-', 'quasi-static criterion of each stage (unbalanced-force ratio)'),
         "max_steps": (_steps, 200000,

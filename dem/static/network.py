@@ -42,10 +42,10 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as sla
 
-from . import stress as _stress
-from .assembly import BONDED
-from .law import ContactLaw
-from .stiffness import LEVERS, assemble, pair_geometry
+from .. import stress as _stress
+from ..assembly import BONDED
+from ..law import ContactLaw
+from ..stiffness import LEVERS, assemble, pair_geometry
 
 __all__ = ["StaticSolution", "StaticSystem", "solve_static", "static_pair_forces",
            "static_micro_stress", "rattlers", "unsupported"]

@@ -1,0 +1,216 @@
+"""The static equilibrium of an assembly whose boundary particles follow master nodes.
+
+The linear counterpart of :func:`dem.masters.run_coupled_steps`: the
+unknowns are the free particles' translations and rotations and the free
+master DOFs; a slave's translation is ``W u_masters`` (its weights). With
+``T`` the map from the unknowns to every particle DOF, the stiffness is
+
+    K_c = T^T K T + S ,
+
+``K`` the bonded network's (:func:`dem.stiffness.assemble`) and ``S`` the
+masters' body. :class:`CoupledStaticSystem` factorises ``K_c`` once (Jacobi
+scaled, shifted by :data:`dem.static.REGULARISATION`, SuperLU) and takes Newton steps with it against the explicit law's
+own resultants (:func:`dem.solver.resultants`), so the state it leaves is in
+equilibrium for the explicit solver as well (bonds rotate: a linear solve
+alone leaves an unbalance of the order of the strain).
+
+Particles that no path of bonds and touching contacts ties to a prescribed
+particle or to a slave (floating clusters) are held where they are; a
+Newton step that would move a particle by more than
+:data:`dem.static.SMALL_STRAIN` of its radius is refused (a mechanism).
+"""
+import math
+from dataclasses import replace
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as sla
+
+from ..solver import pair_forces_at, resultants
+from .network import REGULARISATION, SMALL_STRAIN, unsupported
+from ..stiffness import assemble, engaged_pairs, pair_geometry
+
+#: Newton steps at most per :meth:`CoupledStaticSystem.relax`
+MAX_NEWTON = 8
+
+
+class CoupledStaticSystem:
+    """The factorised linear network of ``assembly`` with its slaves driven by ``masters``.
+
+    Parameters
+    ----------
+    assembly : Assembly
+        The reference configuration; ``kinematic`` particles that are not
+        slaves stay where they are, ``rot_fixed`` rotations too.
+    law : ContactLaw
+        ``kn``, ``kt`` [Pa]; the intact bonds and the touching contacts are
+        the network. Its strengths are not used: the system is elastic (no
+        bond breaks in a residual either).
+    masters : dem.masters.Masters or None
+        The master nodes (``stiffness``, ``force0``, ``fixed``, ``u``); None:
+        every kinematic particle is held.
+
+    Attributes
+    ----------
+    law : ContactLaw
+        ``law`` with unbreakable bonds (the residuals' law).
+    held : (n,) bool
+        Free particles held (no path of bonds or contacts to a support).
+    bonds : (p,) bool
+        The pairs in the network.
+    n_unknowns : int
+    """
+
+    def __init__(self, assembly, law, masters=None):
+        a = self.assembly = assembly
+        # elastic: a bond beyond the strengths is not broken here (the caller counts such bonds)
+        self.law = replace(law, tensile_strength=math.inf, shear_strength=math.inf)
+        self.masters = masters
+        n = a.n
+        slave = np.zeros(n, bool)
+        if masters is not None:
+            slave[masters.slaves] = True
+        # the intact bonds and the contacts touching now (a state relaxed in time steps has some): the
+        # explicit law's tangent, so that the Newton steps converge
+        # Particles with fewer than two bonds stay free (the shift takes their zero modes; they are the wall's
+        # discs that the core held): holding them would leave their pairs' forces out of the tangent.
+        engaged = engaged_pairs(a)
+        support = a.kinematic | slave
+        self.held = unsupported(a.pi, a.pj, engaged, support, np.zeros(n, bool))
+        self.bonds = engaged & ~(self.held[a.pi] | self.held[a.pj])
+        degree = np.bincount(np.concatenate([a.pi[self.bonds], a.pj[self.bonds]]), minlength=n)
+        self.slave = slave
+        free_t = ~(a.kinematic | slave | self.held)
+        free_r = ~(a.rot_fixed | self.held) & (degree > 0) & (law.kt > 0)
+        self.t_map = self._map(free_t, free_r, slave)
+        k = assemble(a.x, a.r, a.pi[self.bonds], a.pj[self.bonds], law.kn, law.kt if law.kt > 0 else 0.0)
+        kc = (self.t_map.T @ k @ self.t_map).tocsc()
+        if masters is not None and self._m_cols.size:
+            s = masters.stiffness[np.ix_(self._m_free, self._m_free)]
+            ms = np.arange(self.t_map.shape[1] - len(self._m_free), self.t_map.shape[1])
+            kc = kc + sp.coo_matrix((s.ravel(), (np.repeat(ms, len(ms)), np.tile(ms, len(ms)))),
+                                    shape=kc.shape).tocsc()
+        diag = kc.diagonal()
+        if np.any(diag <= 0):
+            raise np.linalg.LinAlgError("a DOF of the coupled network has no stiffness")
+        self._scale = 1.0 / np.sqrt(diag)
+        d = sp.diags(self._scale)
+        # the shift (dem.static's) removes the zero modes of free rotations (two discs turning against each
+        # other about a bond); the Newton steps converge against the unshifted residual all the same
+        shifted = d @ kc @ d + REGULARISATION * sp.identity(kc.shape[0])
+        self._lu = sla.splu(shifted.tocsc(), permc_spec="COLAMD")
+        self.n_unknowns = kc.shape[0]
+
+    def _map(self, free_t, free_r, slave):
+        """T (3n x unknowns): free translations, free rotations, then the free master DOFs."""
+        n = self.assembly.n
+        rows, cols, vals = [], [], []
+        moving = np.flatnonzero(free_t)
+        dof_t = np.column_stack([3 * moving, 3 * moving + 1]).ravel()
+        dof_r = 3 * np.flatnonzero(free_r) + 2
+        own = np.concatenate([dof_t, dof_r])
+        rows.append(own)
+        cols.append(np.arange(len(own)))
+        vals.append(np.ones(len(own)))
+        m = self.masters
+        self._m_free = np.zeros(0, np.int64)
+        self._m_cols = np.zeros(0, np.int64)
+        if m is not None:
+            self._m_free = np.flatnonzero(~m.fixed.ravel())
+            col_of = np.full(2 * m.k, -1, np.int64)
+            col_of[self._m_free] = len(own) + np.arange(len(self._m_free))
+            self._m_cols = col_of
+            for c in range(m.weights.shape[1]):
+                for axis in (0, 1):
+                    col = col_of[2 * m.nodes[:, c] + axis]
+                    on = col >= 0
+                    rows.append(3 * m.slaves[on] + axis)
+                    cols.append(col[on])
+                    vals.append(m.weights[on, c])
+        width = len(own) + len(self._m_free)
+        return sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                             shape=(3 * n, width)).tocsr()
+
+    def residual(self):
+        """The out-of-balance of the present state on the unknowns (explicit law), unscaled."""
+        r = resultants(self.assembly, self.law).ravel()
+        out = self.t_map.T @ r
+        m = self.masters
+        if m is not None and len(self._m_free):
+            rock = (m.force0 - (m.stiffness @ m.u.ravel()).reshape(-1, 2)).ravel()
+            out[-len(self._m_free):] += rock[self._m_free]
+        return out
+
+    def step(self):
+        """One Newton step: solve ``K_c d = residual`` and move the state by ``d`` (in place).
+
+        Raises
+        ------
+        numpy.linalg.LinAlgError
+            The step would move a particle by more than :data:`dem.static.SMALL_STRAIN` of its radius
+            or turn it by more (a mechanism the loads drive); the state is left as it was.
+        """
+        d = self._scale * self._lu.solve(self._scale * self.residual())
+        full = (self.t_map @ d).reshape(-1, 3)
+        a = self.assembly
+        motion = max(float(np.max(np.hypot(full[:, 0], full[:, 1]) / a.r, initial=0.0)),
+                     float(np.abs(full[:, 2]).max(initial=0.0)))
+        if not motion <= SMALL_STRAIN:
+            raise np.linalg.LinAlgError(f"a Newton step would move a particle by {motion:.3g} of its radius "
+                                        f"(more than {SMALL_STRAIN}): the loads drive a mechanism of the network")
+        apply_increment(a, full, self.bonds)
+        m = self.masters
+        if m is not None and len(self._m_free):
+            u = m.u.ravel()
+            u[self._m_free] += d[-len(self._m_free):]
+            m.u[:] = u.reshape(-1, 2)
+
+    def unbalanced_ratio(self):
+        """Mean unbalanced force of the free particles and masters over the mean pair force (as
+        :meth:`dem.ExplicitSolver.unbalanced_ratio`), at the present state at rest."""
+        a = self.assembly
+        r = resultants(a, self.law)
+        free = ~(a.kinematic | self.slave | self.held)
+        unb = list(np.hypot(r[free, 0], r[free, 1]))
+        m = self.masters
+        if m is not None:
+            slave_f = np.zeros((len(m.slaves), 2)) + r[m.slaves, :2]
+            fm = m.force0 - (m.stiffness @ m.u.ravel()).reshape(-1, 2) + m.to_masters(slave_f)
+            m.force[:] = fm
+            unb += list(np.hypot(*np.where(m.fixed, 0.0, fm).T))
+        _, _, _, f = pair_forces_at(a, self.law)
+        fp = np.hypot(f[:, 0], f[:, 1])
+        fp = fp[fp > 0]
+        if not unb:
+            return 0.0
+        if len(fp) == 0:
+            return 0.0 if np.mean(unb) == 0 else np.inf
+        return float(np.mean(unb) / np.mean(fp))
+
+    def relax(self, until_ratio, max_steps=MAX_NEWTON):
+        """Newton steps (one at least, unless the state is in exact balance) until the unbalanced ratio
+        is below ``until_ratio``; (steps, ratio)."""
+        ratio = self.unbalanced_ratio()
+        steps = 0
+        while (ratio >= until_ratio or (steps == 0 and ratio > 0)) and steps < max_steps:
+            self.step()
+            steps += 1
+            ratio = self.unbalanced_ratio()
+        return steps, ratio
+
+
+def apply_increment(a, d, bonds, lever="contact"):
+    """Move ``a`` by the increment ``d`` (n, 3): translations, rotations, and the shear springs of ``bonds``.
+
+    A bond's shear spring grows by the tangential relative displacement of
+    its contact points, ``t . (d_j - d_i) - a_j dθ_j - a_i dθ_i`` (the
+    static force ``kt d_t``), with the geometry before the move.
+    """
+    pi, pj = a.pi[bonds], a.pj[bonds]
+    _, t, ai, aj = pair_geometry(a.x, a.r, pi, pj, lever)
+    a.ut[bonds] += np.einsum("ij,ij->i", d[pj, :2] - d[pi, :2], t) - aj * d[pj, 2] - ai * d[pi, 2]
+    a.x += d[:, :2]
+    a.theta += d[:, 2]
+
+
+__all__ = ["CoupledStaticSystem", "apply_increment"]
