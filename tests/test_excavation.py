@@ -176,16 +176,16 @@ def test_a_fixed_boundary_converges_less_than_the_coupled_zone(installed, tmp_pa
 
 @pytest.mark.slow
 def test_a_fine_fe_interface_needs_no_smoothing(tmp_path):
-    """FE edges of 15 mean radii on the zone's boundary: each node drives a few particles only.
-
-    The far field's excavation displacement is off by 6.5 % rms here (4.6 % with 60 r̄ edges), beyond the
-    5 % asked for: the nodes next to the zone follow the few particles each gathers (docs/excavation.md);
-    bounded at 8 % so that it cannot get worse unseen.
-    """
-    scene = tunnel_scene(h_fine=0.375)
+    """FE edges of 17 mean radii on the zone's boundary: each node drives a few particles only, and no
+    smoothing is needed. The discs are a/57 here: the far field's error is the DEM's resolution of the
+    opening, about 2.3 r̄/a (measured 7.9, 6.6, 3.6 % at a/29, a/40, a/57 with 15-21 r̄ edges; the rock
+    mesh alone, driven by the reference's interface displacement, 0.04 %; docs/excavation.md)."""
+    scene = tunnel_scene(h_fine=0.3)
+    scene["particles"]["mean_radius"] = 0.0175
     res = excavate_scene(scene, out=tmp_path / "exc", progress=False)
-    assert res.report["coupling"]["n_interface_nodes"] >= 60
-    check_against_reference(res.excavation, res.report, the_reference("circle"), RADIUS + 1.0, farfield_bound=0.08)
+    nodes = res.report["coupling"]["n_interface_nodes"]
+    assert nodes >= 80 and 2 * np.pi * (RADIUS + 1.0) / (nodes / 2) <= 20 * 0.0175    # P2: two nodes an edge
+    check_against_reference(res.excavation, res.report, the_reference("circle"), RADIUS + 1.0)
 
 
 @pytest.mark.slow
@@ -343,3 +343,16 @@ def test_the_coupled_stage_is_stable_below_its_limit_and_caught_beyond():
     below, beyond = rows
     assert below["stable"] and below["quasi_static"] and below["method_field_error"] < 0.01
     assert not beyond["stable"] and "instability" in beyond["detail"]
+
+
+def test_discs_too_coarse_for_the_opening_are_warned_of_with_the_expected_error():
+    """The measured resolution error (2.3 r̄/a): a/40 warns (6 %), a/57 does not; the opening's equivalent
+    radius is its area's, so a square opening of side 2 is read as a = 2/sqrt(pi)."""
+    from coupling.commands.excavate import resolution_warnings
+    t = np.linspace(0.0, 2 * np.pi, 400, endpoint=False)
+    circle = np.column_stack([np.cos(t), np.sin(t)])
+    (coarse,) = resolution_warnings(circle, np.full(5, 0.025))
+    assert "a/40" in coarse and "6 %" in coarse
+    assert resolution_warnings(circle, np.full(5, 1 / 57)) == []
+    square = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
+    assert "a/45" in resolution_warnings(square, np.full(5, 2 / np.sqrt(np.pi) / 45))[0]

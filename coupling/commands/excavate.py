@@ -127,6 +127,11 @@ def _start(plan, start, bars):
 
 #: relative tolerance of the comparison of a state's zone and hand-over with the scene's
 MATCH = 1e-9
+#: the far field's excavation displacement error per r̄/a (rms; measured on a circular tunnel with FE edges
+#: of 15-21 r̄, docs/excavation.md): the DEM's resolution of the opening's wall
+RESOLUTION_ERROR = 2.3
+#: the far-field error above which the report warns (the excavation tests' 5 % bound)
+RESOLUTION_WARNING = 0.05
 
 
 def check_start(plan, installed, start):
@@ -183,6 +188,7 @@ def make_report(plan, installed, installation, ex, start):
                        "relative_error": float(installation.stats.relative_norm)}
         if not ok:
             reasons.append("the installation did not converge: " + "; ".join(why))
+    warnings += resolution_warnings(plan.opening, ex.assembly.r)
     rock = ex.rock
     return {
         "schema": SCHEMA, "name": scene["name"], "converged": not reasons, "reason": "; ".join(reasons) or None,
@@ -203,6 +209,20 @@ def make_report(plan, installed, installation, ex, start):
         "until_ratio": scene["excavation"]["until_ratio"], "max_steps": scene["excavation"]["max_steps"],
         "support_pressure": ex.p0, "stages": stages,
     }
+
+
+def resolution_warnings(opening, radii):
+    """A warning when the discs resolve the opening too coarsely for a far field within 5 %."""
+    a = float(np.sqrt(openings.area(opening) / np.pi))
+    ratio = float(np.mean(radii)) / a
+    expected = RESOLUTION_ERROR * ratio
+    if expected <= RESOLUTION_WARNING:
+        return []
+    return [f"the discs (mean radius {np.mean(radii):.3g} m) resolve the opening (equivalent radius {a:.3g} m) "
+            f"at a/{1 / ratio:.0f}: expect the excavation displacement around the zone to be off by about "
+            f"{100 * expected:.0f} % rms ({RESOLUTION_ERROR} r/a, measured on a circular tunnel; "
+            f"a/{RESOLUTION_ERROR / RESOLUTION_WARNING:.0f} or finer keeps it within "
+            f"{100 * RESOLUTION_WARNING:.0f} %)"]
 
 
 def write_files(stage, plan, installed, ex, opening, report):

@@ -116,11 +116,14 @@ def print_excavation(report, out, stream=None):
     p(f"boundary {report['boundary']}" + (f": {c['n_interface_nodes']} FE nodes drive {c['n_slaves']} particles"
                                           if c else "") + f"; dt {report['dt']:.3g} s "
       f"({report['dt'] / report['dt_stable']:.2f} of the coupled limit)", file=stream)
-    p("stage  lambda   steps   ratio     broken  crown mm  invert mm  left mm  right mm  interface resultant",
-      file=stream)
+    static = report["method"] == "static"
+    p(f"method {report['method']} ({report['method_why']})", file=stream)
+    p(f"stage  lambda   {'newton' if static else ' steps'}   ratio     {'overload' if static else '  broken'}  crown mm  "
+      "invert mm  left mm  right mm  interface resultant", file=stream)
     for k, s in enumerate(report["stages"]):
         cv, fb = s["convergence"], s["force_balance_error"]
-        p(f"{k + 1:5d}  {s['lambda']:6.3g}  {s['steps']:6d}  {s['unbalanced_ratio']:.2e}  {s['n_broken']:6d}  "
+        p(f"{k + 1:5d}  {s['lambda']:6.3g}  {s['steps']:6d}  {s['unbalanced_ratio']:.2e}  "
+          f"{s['n_overloaded'] if static else s['n_broken']:8d}  "
           f"{cv['crown'] * 1e3:8.4f}  {cv['invert'] * 1e3:9.4f}  {cv['left'] * 1e3:7.4f}  {cv['right'] * 1e3:8.4f}"
           f"  {'-' if fb is None else format(fb['resultant'], '.2e')}", file=stream)
     for warning in report["warnings"]:
