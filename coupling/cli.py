@@ -56,6 +56,8 @@ def _bench(args):
         bench.run_tradeoff(sizes, args.out, _load(args.scene) if args.scene else None)
     elif args.name == "stability":
         bench.run_stability(sizes[0], args.out)
+    elif args.name == "scale":
+        bench.run_scale(sizes, args.out)
     else:
         bench.throughput(args.name, sizes, steps=args.steps, threads=args.threads, repeat=args.repeat)
     return 0
@@ -194,14 +196,15 @@ def build_parser():
     q.add_argument("folder", help="the export folder LAMMPS ran in")
     q.set_defaults(func=_compare)
     b = sub.add_parser("bench", help="run a benchmark, print one JSON object a line")
-    b.add_argument("name", help="benchmark: dem | coupling | packing | tradeoff | stability")
+    b.add_argument("name", help="benchmark: dem | coupling | packing | tradeoff | stability | scale")
     b.add_argument("--sizes", default=None,
                    help="particle counts, comma-separated (dem: 4000,16000,64000,256000; "
                         "packing: 10000,100000,1000000)")
     b.add_argument("--steps", type=int, default=None, help="steps timed per size (default: ~3e7 particle-steps)")
     b.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
     b.add_argument("--repeat", type=int, default=3, help="timed repetitions, the fastest reported (default 3)")
-    b.add_argument("--out", default=None, help="tradeoff: folder for tradeoff.csv and tradeoff.png (default out/tradeoff)")
+    b.add_argument("--out", default=None, help="tradeoff, stability, scale: the folder for the CSV and the PNG "
+                        "(default out/tradeoff, out/stability, out/scale)")
     b.add_argument("--scene", default=None, help="tradeoff: a scene instead of the paper's square (sizes ignored)")
     b.set_defaults(func=_bench)
     return p

@@ -19,11 +19,14 @@ from ..report.folder import output_folder
 from ..report.progress import Progress
 from ..scene.plan import DEM_BYTES_PER_DISC
 from ..scene.schema import SceneError
+from . import scale as scaling
 from . import tradeoff
 
 #: default sizes of each benchmark (particle counts)
 SIZES = {"dem": "4000,16000,64000,256000", "coupling": "16000,64000,256000", "packing": "10000,100000,1000000", "tradeoff": "4000",
-         "stability": "1000"}
+         "stability": "1000", "scale": "100000,1000000"}
+#: peak memory of a static installation with calibration per disc [bytes] (bench scale: 22 kB measured at 10^5)
+SCALE_BYTES_PER_DISC = 25000
 #: the paper's square: about 4 060 discs at its mean radius (the size axis scales the radius)
 SQUARE_DISCS = 4060.0
 #: the micro-parameters every tradeoff run of the paper's square uses (so each targets the same state)
@@ -32,8 +35,8 @@ SQUARE_KN, SQUARE_KT_KN = 12.55e9, 0.2386
 
 def check_memory(name, sizes, available=None):
     """SceneError naming ``--sizes`` where a size needs more memory than the machine has."""
-    per_disc = {"dem": DEM_BYTES_PER_DISC, "coupling": DEM_BYTES_PER_DISC,
-                "packing": BYTES_PER_DISC}.get(name, max(BYTES_PER_DISC, DEM_BYTES_PER_DISC))
+    per_disc = {"dem": DEM_BYTES_PER_DISC, "coupling": DEM_BYTES_PER_DISC, "packing": BYTES_PER_DISC,
+                "scale": SCALE_BYTES_PER_DISC}.get(name, max(BYTES_PER_DISC, DEM_BYTES_PER_DISC))
     have = available_memory() if available is None else available
     for n in sizes:
         if n * per_disc > have:
@@ -104,3 +107,24 @@ def run_stability(n, out=None):
         tradeoff.write_csv(stage / "stability.csv", rows)
         plots.stability(stage / "stability.png", rows)
     print(f"wrote {out}: stability.csv, stability.png", file=sys.stderr)
+
+
+def run_scale(sizes, out=None):
+    """Packing and static installation per size, each in a process of its own; CSV and PNG into ``out``."""
+    out = out or "out/scale"
+    with output_folder(out, command="bench scale") as stage:
+        rows = []
+        bar = Progress("scale")
+        try:
+            for k, row in enumerate(scaling.run(sizes)):
+                rows.append(row)
+                print(json_line(row), flush=True)
+                bar.update((k + 1) / len(sizes))
+        except RuntimeError as e:
+            raise SceneError(f"--sizes: {e}") from None
+        bar.done()
+        fits = {key: scaling.exponents(rows, key) for key in ("packing_s", "install_s", "total_s")}
+        scaling.write_csv(stage / "scale.csv", rows)
+        plots.scale(stage / "scale.png", rows, fits)
+    print(f"wrote {out}: scale.csv, scale.png; exponents " + ", ".join(
+        f"{k} {'-' if v is None else format(v, '.2f')}" for k, v in fits.items()), file=sys.stderr)

@@ -294,3 +294,32 @@ def ground_reaction(path, lambdas, convergence, p0, title):
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def scale(path, rows, exponents):
+    """Each stage's time [s] against the disc count, log-log, with the fitted exponents and a slope-1 guide.
+
+    Parameters
+    ----------
+    rows : list of dict
+        ``particles``, ``packing_s``, ``install_s``, ``total_s`` per size.
+    exponents : dict of str -> float or None
+        The fitted exponent of each time key.
+    """
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    n = np.array([r["particles"] for r in rows], float)
+    for key, label, style in (("packing_s", "packing", "o-"), ("install_s", "static installation with calibration",
+                                                                    "s-"), ("total_s", "total", "d-")):
+        b = exponents.get(key)
+        ax.loglog(n, [r[key] for r in rows], style, label=label + ("" if b is None else f" (N^{b:.2f})"))
+    if len(n):
+        t = rows[0]["total_s"]
+        ax.loglog(n, t * n / n[0], ":", color="0.5", label="∝ N")
+    ax.set_xlabel("discs N")
+    ax.set_ylabel("time [s]")
+    ax.set_title("insitu bench scale: a square of discs of 1 cm")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
