@@ -27,3 +27,15 @@ def test_two_small_sizes_run_end_to_end_with_their_own_peak_memory(tmp_path):
     assert (tmp_path / "sc" / "scale.png").stat().st_size > 0
     assert len((tmp_path / "sc" / "scale.csv").read_text().splitlines()) == 3
     assert "exponents packing_s" in p.stderr
+
+
+def test_the_memory_estimate_is_within_a_factor_1_5_of_the_peak_of_a_static_installation():
+    """`insitu check`'s memory figure (plan.memory_bytes) against the resident peak of a real static
+    installation with calibration of 10 000 discs, measured in a process of its own."""
+    from coupling.scene.plan import plan_scene
+    p = subprocess.run([sys.executable, "-m", "coupling.commands.scale", "10000"], capture_output=True, text=True,
+                       timeout=600)
+    assert p.returncode == 0, p.stderr
+    peak = json.loads(p.stdout.splitlines()[-1])["peak_rss_mb"] * 2**20
+    estimate = plan_scene(scale.scene(10000)).memory_bytes
+    assert peak / 1.5 <= estimate <= 1.5 * peak, (estimate / 2**20, peak / 2**20)

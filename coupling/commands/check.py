@@ -25,8 +25,9 @@ PACKING_RATE = 7000.0
 SECONDS_PER_PARTICLE_STEP = 55e-9
 #: RVE radii of zone depth beyond which finer particles add nothing the installation's figures measure
 RVE_DEPTHS_ENOUGH = 25.0
-#: cost of one static installation per disc [s] (paper square, 4 060 discs: 0.18 s)
-SECONDS_PER_STATIC_DISC = 50e-6
+#: one static installation run of STATIC_DISCS discs [s] and its growth exponent (`insitu bench scale`, a run
+#: with its response measurement: 1.16, 4.55, 13.8, 43.8 s at 1e4, 3e4, 1e5, 2e5 discs; fitted 1.16)
+STATIC_SECONDS, STATIC_DISCS, STATIC_EXPONENT = 1.16, 1e4, 1.15
 #: relaxation steps of a typical run in units of relax_time (quasi-static after 0.1-4 times relax_time measured)
 RELAX_TYPICAL = 1.0
 
@@ -80,7 +81,7 @@ def check_scene(source, sample=True):
     per_run = (n_load + RELAX_TYPICAL * n_relax) * n * SECONDS_PER_PARTICLE_STEP
     per_run_max = (n_load + n_relax_max) * n * SECONDS_PER_PARTICLE_STEP
     if not STRATEGIES[strategy].explicit:
-        per_run = per_run_max = n * SECONDS_PER_STATIC_DISC
+        per_run = per_run_max = STATIC_SECONDS * (n / STATIC_DISCS) ** STATIC_EXPONENT
     out.update({
         "dt": float(dt),
         "steps": {"loading": n_load, "relaxation_min": n_relax, "relaxation_max": n_relax_max},

@@ -6,7 +6,8 @@ so that its peak resident memory is its own: a square of discs of mean radius
 stress, installed statically with calibration (``[install] strategy =
 "static"``, the default accuracy), no VTK. Each size prints one JSON line
 ``bench, particles, packing_s, install_s, total_s, peak_rss_mb`` (``install_s``:
-the calibration and the installation, as report.json's timing); the sizes
+the installation with its calibration, report.json's ``timing.calibration_s``; ``total_s``: the whole
+run, the scene's target and the output included); the sizes
 together give ``scale.csv`` and ``scale.png`` (each stage's time against N,
 log-log, with the fitted exponents) in the output folder.
 """
@@ -53,8 +54,9 @@ def measure(n):
     timing = report["timing"]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0          # kB on Linux
     return {"bench": "scale", "particles": int(report["n_particles"]), "packing_s": round(timing["packing_s"], 3),
-            "install_s": round(timing["calibration_s"] + timing["install_s"], 3), "total_s": round(total, 3),
-            "peak_rss_mb": round(peak, 1), "converged": bool(report["converged"]),
+            "install_s": round(timing["calibration_s"], 3), "total_s": round(total, 3),
+            "peak_rss_mb": round(peak, 1), "runs": len(report["calibration"]["iterations"]),
+            "converged": bool(report["converged"]),
             "relative_error": float(report["relative_error"]["norm"])}
 
 

@@ -30,6 +30,11 @@ from .schema import SceneError
 MAX_STRAIN = 0.01
 #: DEM state per disc in memory [bytes] (arrays of the assembly and its ~3 pairs, the solver's work arrays)
 DEM_BYTES_PER_DISC = 1200
+#: the interpreter with numpy, scipy, numba and scikit-fem loaded [bytes] (a run's floor: 250 MB resident here)
+RUNTIME_BYTES = 250 * 2**20
+#: peak memory of a static installation with calibration per disc [bytes] (`insitu bench scale`, resident
+#: set: 20 kB at 1e5 and 2e5 discs, 38 kB at 1e4 where the interpreter's 250 MB count)
+STATIC_BYTES_PER_DISC = 20000
 
 
 @dataclass
@@ -181,10 +186,14 @@ def _check_strain(scene, target):
 
 
 def memory_estimate(scene, area):
-    """(discs, bytes) a run of the scene needs at its peak, from the zone's area [m^2]."""
+    """(discs, bytes) a run of the scene needs at its peak, from the zone's area [m^2].
+
+    A static installation holds the factorised network: :data:`STATIC_BYTES_PER_DISC`.
+    """
     p = scene["particles"]
     n = float(estimate_count(area, p["mean_radius"], p["cv"]))
-    return n, n * max(BYTES_PER_DISC, DEM_BYTES_PER_DISC)
+    static = not strategies.choose(scene)[0].explicit
+    return n, RUNTIME_BYTES + n * max(BYTES_PER_DISC, DEM_BYTES_PER_DISC, STATIC_BYTES_PER_DISC if static else 0)
 
 
 def memory_needed(scene, loops, available):

@@ -9,7 +9,7 @@ master DOFs; a slave's translation is ``W u_masters`` (its weights). With
 
 ``K`` the bonded network's (:func:`dem.stiffness.assemble`) and ``S`` the
 masters' body. :class:`CoupledStaticSystem` factorises ``K_c`` once (Jacobi
-scaled, shifted by :data:`dem.static.REGULARISATION`, SuperLU) and takes Newton steps with it against the explicit law's
+scaled, shifted by :data:`dem.static.REGULARISATION`, SuperLU in nested-dissection order) and takes Newton steps with it against the explicit law's
 own resultants (:func:`dem.solver.resultants`), so the state it leaves is in
 equilibrium for the explicit solver as well (bonds rotate: a linear solve
 alone leaves an unbalance of the order of the strain).
@@ -24,10 +24,11 @@ from dataclasses import replace
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as sla
 
 from ..solver import pair_forces_at, resultants
+from .factor import Factorisation
 from .network import REGULARISATION, SMALL_STRAIN, unsupported
+from .ordering import nested_dissection
 from ..stiffness import assemble, engaged_pairs, pair_geometry
 
 #: Newton steps at most per :meth:`CoupledStaticSystem.relax`
@@ -98,7 +99,7 @@ class CoupledStaticSystem:
         # the shift (dem.static's) removes the zero modes of free rotations (two discs turning against each
         # other about a bond); the Newton steps converge against the unshifted residual all the same
         shifted = d @ kc @ d + REGULARISATION * sp.identity(kc.shape[0])
-        self._lu = sla.splu(shifted.tocsc(), permc_spec="COLAMD")
+        self._lu = Factorisation(shifted, self._order(free_t, free_r))
         self.n_unknowns = kc.shape[0]
 
     def _map(self, free_t, free_r, slave):
@@ -130,6 +131,19 @@ class CoupledStaticSystem:
         width = len(own) + len(self._m_free)
         return sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
                              shape=(3 * n, width)).tocsr()
+
+    def _order(self, free_t, free_r):
+        """The unknowns in elimination order: the particles' DOFs in nested dissection, the nodes last
+        (each couples to the whole boundary, a separator of everything)."""
+        a = self.assembly
+        rank = np.empty(a.n, np.int64)
+        rank[nested_dissection(a.x, a.pi[self.bonds], a.pj[self.bonds])] = np.arange(a.n)
+        # T's columns: translations (x, y per particle), rotations, then the master DOFs
+        moving, turning = np.flatnonzero(free_t), np.flatnonzero(free_r)
+        particle = np.concatenate([np.repeat(moving, 2), turning])
+        component = np.concatenate([np.tile([0, 1], len(moving)), np.full(len(turning), 2)])
+        order = np.lexsort((component, rank[particle]))
+        return np.concatenate([order, np.arange(len(particle), self.t_map.shape[1])])
 
     def residual(self):
         """The out-of-balance of the present state on the unknowns (explicit law), unscaled."""

@@ -40,12 +40,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as sla
 
 from .. import stress as _stress
 from ..assembly import BONDED
 from ..law import ContactLaw
 from ..stiffness import LEVERS, assemble, pair_geometry
+from .factor import Factorisation
+from .ordering import dof_order, nested_dissection
 
 __all__ = ["StaticSolution", "StaticSystem", "solve_static", "static_pair_forces",
            "static_micro_stress", "rattlers", "unsupported"]
@@ -191,7 +192,8 @@ class StaticSystem:
     -----
     The free block of K is scaled symmetrically to a unit diagonal, shifted
     by :data:`REGULARISATION` and factorised once by SuperLU
-    (``scipy.sparse.linalg.splu``, COLAMD ordering); each :meth:`solve` is a
+    (:class:`dem.static.factor.Factorisation`: the particles in nested-dissection order,
+    :mod:`dem.static.ordering`); each :meth:`solve` is a
     few triangular solves, refined against the unshifted matrix until the
     residual is below :data:`RESIDUAL_TOLERANCE` (the shift then changes
     nothing but the mechanism components, which it sets to zero).
@@ -237,7 +239,8 @@ class StaticSystem:
         s = sp.diags(self._scale)
         self._ks = (s @ kff @ s).tocsc()
         shifted = (self._ks + REGULARISATION * sp.identity(kff.shape[0])).tocsc()
-        self._lu = sla.splu(shifted, permc_spec="COLAMD")
+        order = dof_order(nested_dissection(a.x, a.pi[self.bonds], a.pj[self.bonds]), free)
+        self._lu = Factorisation(shifted, order)
 
     @property
     def n_unknowns(self):
