@@ -301,6 +301,7 @@ def test_lammps_results_that_are_binary_or_nan_are_one_line(tmp_path):
 @pytest.mark.parametrize("name, sizes, words", [
     ("dem", "inf", "--sizes"), ("dem", "nan", "--sizes"), ("dem", "1.5", "--sizes"), ("dem", "1e10", "--sizes"),
     ("dem", "1e8", "memory"), ("packing", "1e8", "memory"), ("tradeoff", "5e7", "memory"), ("scale", "1e8", "memory"),
+    ("scale", "5", "particles.mean_radius"),
 ])
 def test_benchmark_sizes_beyond_reason_are_refused(name, sizes, words):
     p = insitu("bench", name, "--sizes", sizes, timeout=60)

@@ -94,4 +94,10 @@ def write_csv(path, rows):
 
 
 if __name__ == "__main__":
-    print(json.dumps(measure(int(sys.argv[1]))), flush=True)
+    from coupling.scene import SceneError
+
+    try:
+        print(json.dumps(measure(int(sys.argv[1]))), flush=True)
+    except (SceneError, ValueError) as error:      # a size the scene cannot have: its one line, for run()
+        print(" ".join(str(error).split()), file=sys.stderr)
+        sys.exit(2)
