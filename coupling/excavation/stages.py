@@ -247,11 +247,12 @@ def _excavate(state, opening, settings, farfield, bars, method, why):
     out = Excavation([], a, ids, x_installed, wall, int(core.sum()),
                      openings.wall_geometry(a.x, a.r, wall, opening), probes, rock, solver, loops,
                      _p0(state, full, core, probes), state.rve_radius, method, why)
-    relax = _explicit_relaxation(solver, settings)
     if method == "static":
         bar = bars("factorise")
         relax = static.relaxation(a, law, masters, settings)
         bar.done(f"{relax.system.n_unknowns} unknowns")
+    else:
+        relax = _explicit_relaxation(solver, settings)
     f0, t0_ext = a.f_ext.copy(), a.t_ext.copy()
     out.seconds["setup"] = time.perf_counter() - t0
     t1 = time.perf_counter()

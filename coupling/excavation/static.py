@@ -47,10 +47,7 @@ class StaticRelaxation:
     def __call__(self, bar):
         """Relax the stage: (Newton steps, unbalanced ratio, reached, bonds overloaded)."""
         a = self.assembly
-        try:
-            steps, ratio = self.system.relax(self.until_ratio)
-        except np.linalg.LinAlgError:          # a mechanism: the stage is not in equilibrium (auto: explicit)
-            steps, ratio = -1, self.system.unbalanced_ratio()
+        steps, ratio = self.system.relax(self.until_ratio)       # a mechanism ends it out of balance
         bar.update(1.0)
         r = resultants(a, self.law)
         a.reaction = np.where(a.kinematic[:, None], -r[:, :2], 0.0)

@@ -211,7 +211,7 @@ def _newton(a, law, system, sol):
         The bonds carrying force, the force on pi from pj [N/m], and the
         corrected micro stress (n, 3) [Pa] of the corrected state.
     """
-    from dem.static import SMALL_STRAIN, apply_increment
+    from dem.static import SMALL_STRAIN, apply_increment, largest_motion
     from dem.solver import pair_forces_at, resultants
 
     free = ~(a.kinematic | sol.held)
@@ -222,7 +222,7 @@ def _newton(a, law, system, sol):
         d = system.correct(r)
         # a loose cluster the linear network barely holds (it turned by ~0.04 rad in the linear state: seen
         # at 1e5 discs) answers the bonds' rotation with a step of kilometres: keep the linear state there
-        if not np.max(np.hypot(d[:, 0], d[:, 1]) / a.r, initial=0.0) <= SMALL_STRAIN:
+        if not largest_motion(a, d) <= SMALL_STRAIN:
             break
         apply_increment(a, d, sol.bonds)
     r = resultants(a, law)

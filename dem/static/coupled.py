@@ -83,10 +83,10 @@ class CoupledStaticSystem:
         self.slave = slave
         free_t = ~(a.kinematic | slave | self.held)
         free_r = ~(a.rot_fixed | self.held) & (degree > 0) & (law.kt > 0)
-        self.t_map = self._map(free_t, free_r, slave)
+        self.t_map = self._map(free_t, free_r)
         k = assemble(a.x, a.r, a.pi[self.bonds], a.pj[self.bonds], law.kn, law.kt if law.kt > 0 else 0.0)
         kc = (self.t_map.T @ k @ self.t_map).tocsc()
-        if masters is not None and self._m_cols.size:
+        if len(self._m_free):
             s = masters.stiffness[np.ix_(self._m_free, self._m_free)]
             ms = np.arange(self.t_map.shape[1] - len(self._m_free), self.t_map.shape[1])
             kc = kc + sp.coo_matrix((s.ravel(), (np.repeat(ms, len(ms)), np.tile(ms, len(ms)))),
@@ -102,7 +102,7 @@ class CoupledStaticSystem:
         self._lu = Factorisation(shifted, self._order(free_t, free_r))
         self.n_unknowns = kc.shape[0]
 
-    def _map(self, free_t, free_r, slave):
+    def _map(self, free_t, free_r):
         """T (3n x unknowns): free translations, free rotations, then the free master DOFs."""
         n = self.assembly.n
         rows, cols, vals = [], [], []
@@ -115,12 +115,10 @@ class CoupledStaticSystem:
         vals.append(np.ones(len(own)))
         m = self.masters
         self._m_free = np.zeros(0, np.int64)
-        self._m_cols = np.zeros(0, np.int64)
         if m is not None:
             self._m_free = np.flatnonzero(~m.fixed.ravel())
             col_of = np.full(2 * m.k, -1, np.int64)
             col_of[self._m_free] = len(own) + np.arange(len(self._m_free))
-            self._m_cols = col_of
             for c in range(m.weights.shape[1]):
                 for axis in (0, 1):
                     col = col_of[2 * m.nodes[:, c] + axis]
@@ -167,8 +165,7 @@ class CoupledStaticSystem:
         d = self._scale * self._lu.solve(self._scale * self.residual())
         full = (self.t_map @ d).reshape(-1, 3)
         a = self.assembly
-        motion = max(float(np.max(np.hypot(full[:, 0], full[:, 1]) / a.r, initial=0.0)),
-                     float(np.abs(full[:, 2]).max(initial=0.0)))
+        motion = largest_motion(a, full)
         if not motion <= SMALL_STRAIN:
             raise np.linalg.LinAlgError(f"a Newton step would move a particle by {motion:.3g} of its radius "
                                         f"(more than {SMALL_STRAIN}): the loads drive a mechanism of the network")
@@ -188,8 +185,7 @@ class CoupledStaticSystem:
         unb = list(np.hypot(r[free, 0], r[free, 1]))
         m = self.masters
         if m is not None:
-            slave_f = np.zeros((len(m.slaves), 2)) + r[m.slaves, :2]
-            fm = m.force0 - (m.stiffness @ m.u.ravel()).reshape(-1, 2) + m.to_masters(slave_f)
+            fm = m.force0 - (m.stiffness @ m.u.ravel()).reshape(-1, 2) + m.to_masters(r[m.slaves, :2])
             m.force[:] = fm
             unb += list(np.hypot(*np.where(m.fixed, 0.0, fm).T))
         _, _, _, f = pair_forces_at(a, self.law)
@@ -203,14 +199,24 @@ class CoupledStaticSystem:
 
     def relax(self, until_ratio, max_steps=MAX_NEWTON):
         """Newton steps (one at least, unless the state is in exact balance) until the unbalanced ratio
-        is below ``until_ratio``; (steps, ratio)."""
+        is below ``until_ratio``; (steps, ratio). A step refused as a mechanism (:meth:`step`) ends
+        them: the state stays where the last step took it, its ratio says it is not in balance."""
         ratio = self.unbalanced_ratio()
         steps = 0
         while (ratio >= until_ratio or (steps == 0 and ratio > 0)) and steps < max_steps:
-            self.step()
+            try:
+                self.step()
+            except np.linalg.LinAlgError:
+                break
             steps += 1
             ratio = self.unbalanced_ratio()
         return steps, ratio
+
+
+def largest_motion(a, d):
+    """The largest translation of an increment ``d`` (n, 3) over the particle's radius, or its largest
+    rotation [rad] if larger: what a small-strain step must keep below :data:`dem.static.SMALL_STRAIN`."""
+    return max(float(np.max(np.hypot(d[:, 0], d[:, 1]) / a.r, initial=0.0)), float(np.abs(d[:, 2]).max(initial=0.0)))
 
 
 def apply_increment(a, d, bonds, lever="contact"):
@@ -227,4 +233,4 @@ def apply_increment(a, d, bonds, lever="contact"):
     a.theta += d[:, 2]
 
 
-__all__ = ["CoupledStaticSystem", "apply_increment"]
+__all__ = ["CoupledStaticSystem", "apply_increment", "largest_motion"]
