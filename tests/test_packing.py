@@ -124,6 +124,30 @@ def test_a_ring_about_a_circular_hole_is_not_crowded_at_the_hole():
     assert st["boundary_covered"] and st["max_overlap_ratio"] <= 0.10
 
 
+
+def _star(n=5, ro=0.5, ri=0.22):
+    t = np.arange(2 * n) * np.pi / n
+    rr = np.where(np.arange(2 * n) % 2 == 0, ro, ri)
+    return np.column_stack([rr * np.cos(t), rr * np.sin(t)])
+
+
+@pytest.mark.parametrize("loops", [
+    [_star()],                                                                     # 36 deg tips, reflex notches
+    [np.array([[0, 0], [0.5, 0], [0.5 * np.cos(0.35), 0.5 * np.sin(0.35)]])],       # a 20 deg wedge
+    [np.array([[0, 0], [1, 0], [1, .5], [.5, .5], [.5, 1], [0, 1]], float),         # an L, a square hole
+     np.array([[.3, .3], [.45, .3], [.45, .45], [.3, .45]])],
+    [square(1.0)[0], np.array([[.5, .25], [.75, .5], [.5, .75], [.25, .5]])],       # a diamond hole
+    [np.array([[0, 0], [1.5, 0], [1.5, .5], [0, .5]], float),                      # a thin wedge hole
+     np.array([[.25, .25], [1.25, .15], [1.25, .35]])],
+], ids=["star", "wedge20", "L_hole", "diamond_hole", "wedge_hole"])
+def test_no_overlap_above_a_tenth_at_any_corner(loops):
+    """Acute and reflex corners of outer loops and holes: no pair overlaps by more than 0.10 of the
+    smaller radius, nothing pokes out (measured 0.080-0.090 on these, seeds 1 and 2)."""
+    x, r = P.pack(loops, 0.005, CV, seed=1)
+    st = packing_statistics(x, r, loops)
+    assert st["max_overlap_ratio"] <= 0.10
+    assert st["centres_outside"] == 0 and st["max_protrusion_ratio"] <= 0.05
+
 # ------------------------------------------------------------ errors
 @pytest.mark.parametrize("loops, word", [
     ([np.array([[0, 0], [1, 1], [1, 0], [0, 1]], float)], "self-intersecting"),

@@ -7,7 +7,8 @@ coefficient of variation, reproducibly from a seed. Three steps:
 1. **Start.** Radii are drawn from a truncated log-normal distribution
    (stratified, so the sample hits the requested CV) and placed on a
    polycrystalline hexagonal lattice (random Voronoi grains, each with its
-   own orientation): even spacing without a global bond direction. The
+   own orientation): even spacing without a global bond direction; where
+   the zone is thin, rows parallel to the walls instead (:mod:`.rows`). The
    smallest radii are swapped onto the places of the corner chains.
 2. **Growth with relaxation** of overlaps and protrusions (Jacobi
    projections).
@@ -18,7 +19,8 @@ coefficient of variation, reproducibly from a seed. Three steps:
    discs, so the coordination approaches the triangulation's mean valence
    of 6 and the porosity that of the interstices (about 0.09).
 
-Modules: :mod:`.radii` (the distribution), :mod:`.start` (lattice and growth),
+Modules: :mod:`.radii` (the distribution), :mod:`.start` (lattice and growth), :mod:`.rows`
+(wall rows of thin zones),
 :mod:`.triangles` (the regular triangulation), :mod:`.boundary` (distances to
 the walls), :mod:`.fit` and :mod:`.lsqr` (the tangency fit), :mod:`.finish`,
 :mod:`.repair` (holes and loose discs), :mod:`.quality` (the figures). Every
@@ -37,7 +39,8 @@ from .repair import fill_holes, reseat
 from .boundary import BoundaryGrid
 from .finish import snap_to_boundary, trim_overlaps
 from .radii import bounds, radius_sample
-from .start import grain_lattice, grow, small_at_corners
+from .rows import with_wall_rows
+from .start import grain_lattice, grow, lattice_spacing, small_at_corners
 from .triangles import mesh_edges, regular_triangles
 
 __all__ = ["pack", "check_parameters", "estimate_count", "zone_inradius", "radius_sample", "BoundaryGrid",
@@ -163,7 +166,7 @@ def pack(loops, mean_radius, cv, seed=0, *, max_discs=None, grow_sweeps=40, fit_
     rng = np.random.default_rng(seed)
     lo, hi = (b * r0 for b in bounds(cv))
     grid = BoundaryGrid(loops, 3.0 * hi)
-    x = grain_lattice(loops, grid, n, rng)
+    x = with_wall_rows(grain_lattice(loops, grid, n, rng), loops, grid, lattice_spacing(loops, n), rng)
     rho = radius_sample(len(x), min(cv * cv_boost, CV_MAX), rng)
     corners = sharp_corners(loops)
     rho = small_at_corners(x, rho, corners, lo, hi, r0)
@@ -183,5 +186,6 @@ def pack(loops, mean_radius, cv, seed=0, *, max_discs=None, grow_sweeps=40, fit_
     x, r = fill_holes(x, r, grid, lo, hi, BOND_TOLERANCE * lo)
     reseat(x, r, grid, lo, hi, BOND_TOLERANCE * lo)
     s, _ = grid.signed_distance(x)
-    r = np.where(s < r, np.maximum(s, 0.5 * lo), r)      # what still pokes out is made tangent
-    return x, r
+    r = np.where(s < r, np.maximum(s, 0.5 * lo), r)      # what still pokes out is made tangent ...
+    keep = s >= np.minimum(r, 0.5 * lo)                  # ... or, if it would be too small, goes
+    return np.ascontiguousarray(x[keep]), r[keep]

@@ -36,8 +36,7 @@ def snap_to_boundary(x, r, grid, limit, reach=0.3):
         return
     old = x[move].copy()
     x[move] -= gap[move, None] * d[move]
-    undo = _spoiled(x, r, grid, move, limit)
-    x[move[undo]] = old[undo]
+    undo = _undo_spoiled(x, r, grid, move, old, None, limit)
     # where the move overlapped a neighbour: shrink by the gap and move by twice the gap instead,
     # so the disc touches the boundary and its inner side stays where it was
     retry = move[undo]
@@ -45,9 +44,32 @@ def snap_to_boundary(x, r, grid, limit, reach=0.3):
         old_r = r[retry].copy()
         x[retry] -= 2.0 * gap[retry, None] * d[retry]
         r[retry] -= gap[retry]
-        back = _spoiled(x, r, grid, retry, limit) | (r[retry] < 0.9 * old_r)
-        x[retry[back]] = old[undo][back]
-        r[retry[back]] = old_r[back]
+        small = r[retry] < 0.9 * old_r
+        x[retry[small]], r[retry[small]] = old[undo][small], old_r[small]
+        keep = ~small
+        _undo_spoiled(x, r, grid, retry[keep], old[undo][keep], old_r[keep], limit)
+
+
+def _undo_spoiled(x, r, grid, ids, old_x, old_r, limit, rounds=16):
+    """Put back the moved discs ``ids`` that spoil (:func:`_spoiled`), until none of those left does.
+
+    Putting one back can spoil a neighbour that was checked against its new place, so the check is
+    repeated on the discs still moved. Returns the mask of ``ids`` put back.
+    """
+    back = np.zeros(len(ids), bool)
+    for _ in range(rounds):
+        bad = ~back & _spoiled(x, r, grid, ids, limit)
+        if not bad.any():
+            return back
+        x[ids[bad]] = old_x[bad]
+        if old_r is not None:
+            r[ids[bad]] = old_r[bad]
+        back |= bad
+    x[ids[~back]] = old_x[~back]                  # not settled: put every one back
+    if old_r is not None:
+        r[ids[~back]] = old_r[~back]
+    return np.ones(len(ids), bool)
+
 
 def _spoiled(x, r, grid, ids, limit):
     """Which of the discs ``ids`` overlap a neighbour by more than ``limit`` or poke through a wall."""

@@ -9,6 +9,10 @@ from .boundary import push_inside
 from .fit import chain_centres
 
 
+def lattice_spacing(loops, n):
+    """Spacing [m] of a hexagonal lattice of ``n`` points over the domain's area."""
+    return float(np.sqrt(2.0 * domain_area(loops) / (np.sqrt(3.0) * n)))
+
 def grain_lattice(loops, grid, n, rng, grain=6.0):
     """About ``n`` points of a polycrystalline hexagonal lattice inside the domain, in row order.
 
@@ -20,8 +24,7 @@ def grain_lattice(loops, grid, n, rng, grain=6.0):
     """
     from scipy.spatial import cKDTree
 
-    area = domain_area(loops)
-    h = np.sqrt(2.0 * area / (np.sqrt(3.0) * n))
+    h = lattice_spacing(loops, n)
     lo, hi = grid.a.min(0), grid.a.max(0)
     g = grain * h
     k = max(int(np.prod(hi - lo) / g**2), 1)
