@@ -16,7 +16,7 @@ from .elasticity import boundary_flux, check_material, skfem_mesh, solve_elastic
 from .locate import Locator
 from .mesh import MeshError, read_msh
 from .vtkfile import put, save, tensor9
-from .zone import loop_dof_nodes, zone_loops
+from .zone import loop_dof_nodes, outline, zone_loops
 
 #: gravitational acceleration [m/s^2]
 G = 9.81
@@ -220,6 +220,11 @@ class FarField:
     def dem_boundary(self):
         """The DEM zone's boundary: outer loop first (counter-clockwise), holes after (clockwise) [m]."""
         return [self.mesh.p[lp.nodes].copy() for lp in self._loops]
+
+    def dem_outline(self):
+        """The DEM zone's outline [m]: :meth:`dem_boundary` with the second-order mesh's curved edges
+        drawn as curves (:func:`fem.zone.outline`); the corner-node polygon of a first-order mesh."""
+        return [outline(self.mesh, lp) for lp in self._loops]
 
     def n_nodes(self):
         """Number of FE nodes (corners, plus mid-side nodes for P2)."""

@@ -4,8 +4,10 @@
 (counter-clockwise), the element indices of each named surface group and the
 node pairs of each named line group. Second-order files (``triangle6``,
 ``line3``) are read by their corner nodes: the finite element space puts its
-own mid-side nodes on the straight edges. Quadrilaterals are split into two
-triangles.
+own mid-side nodes on the straight edges; the mid-side nodes that lie off
+their edge are kept as the geometry's curves (``curved``), so that the DEM
+zone can be packed to the curve rather than to its chords. Quadrilaterals
+are split into two triangles.
 """
 import contextlib
 import io
@@ -35,6 +37,11 @@ class FEMesh:
         Node pairs (mesh edges) of each named physical line.
     source : str
         Where the mesh came from (a file name, for messages).
+    curved : (c, 2) int
+        Edges (corner node pairs, smaller first) whose second-order mid-side
+        node lies off the straight edge: the geometry's curves.
+    curved_mid : (c, 2) float
+        That mid-side node of each curved edge [m].
     """
 
     p: np.ndarray
@@ -42,12 +49,30 @@ class FEMesh:
     surfaces: dict = field(default_factory=dict)
     lines: dict = field(default_factory=dict)
     source: str = "<mesh>"
+    curved: np.ndarray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    curved_mid: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     def __post_init__(self):
         self.p = np.ascontiguousarray(self.p, dtype=float)
         self.t = _counter_clockwise(self.p, np.asarray(self.t, np.int64))
         self.surfaces = {k: np.asarray(v, np.int64) for k, v in self.surfaces.items()}
         self.lines = {k: np.asarray(v, np.int64).reshape(-1, 2) for k, v in self.lines.items()}
+        self.curved = np.sort(np.asarray(self.curved, np.int64).reshape(-1, 2), axis=1)
+        self.curved_mid = np.asarray(self.curved_mid, float).reshape(-1, 2)
+
+    def mid_of(self, a, b):
+        """(k, 2) float: the mid-side point of edges (a, b) [m]: a curved edge's node, else the middle."""
+        a, b = np.asarray(a, np.int64), np.asarray(b, np.int64)
+        mid = 0.5 * (self.p[a] + self.p[b])
+        if len(self.curved) and len(a):
+            n = len(self.p)
+            keys = self.curved[:, 0] * n + self.curved[:, 1]
+            order = np.argsort(keys)
+            want = np.minimum(a, b) * n + np.maximum(a, b)
+            pos = np.clip(np.searchsorted(keys[order], want), 0, len(keys) - 1)
+            hit = keys[order][pos] == want
+            mid[hit] = self.curved_mid[order[pos[hit]]]
+        return mid
 
     def group_of_element(self):
         """(k,) int: the index in ``list(surfaces)`` of each triangle's group (-1 if in none)."""
@@ -212,7 +237,7 @@ def from_meshio(m, source="<mesh>"):
         pts = pts[:, :2]
     _check_indices(m, len(pts), source)
     names = {name: int(dim) for name, (tag, dim) in getattr(m, "field_data", {}).items()}
-    tri, tri_owner, lines = _cells(m, names)
+    tri, tri_owner, lines, mids = _cells(m, names)
     if len(tri) == 0:
         raise MeshError(f"{source}: no triangles or quadrilaterals; a 2D surface mesh was expected")
     surfaces = {name: np.unique(tri_owner[name]) for name in tri_owner}
@@ -225,7 +250,23 @@ def from_meshio(m, source="<mesh>"):
     p = pts[used]
     t = new[tri]
     lines = {k: new[v] for k, v in lines.items()}
-    return FEMesh(p, t, surfaces, lines, source)
+    curved, curved_mid = _curved_edges(pts, mids, new)
+    return FEMesh(p, t, surfaces, lines, source, curved, curved_mid)
+
+
+#: a mid-side node farther than this fraction of its edge's length from the edge's middle: a curve
+CURVED = 1e-6
+
+
+def _curved_edges(pts, mids, new):
+    """The curved second-order edges: corner pairs (new numbering, smaller first) and their mid nodes."""
+    if len(mids) == 0:
+        return np.zeros((0, 2), np.int64), np.zeros((0, 2))
+    a, b, m = pts[mids[:, 0]], pts[mids[:, 1]], pts[mids[:, 2]]
+    off = np.linalg.norm(m - 0.5 * (a + b), axis=1) > CURVED * np.linalg.norm(b - a, axis=1)
+    pairs = np.sort(new[mids[off, :2]], axis=1)
+    _, first = np.unique(pairs[:, 0] * len(pts) + pairs[:, 1], return_index=True)
+    return pairs[first], m[off][first]
 
 
 def _check_indices(m, n_points, source):
@@ -244,9 +285,11 @@ def _check_indices(m, n_points, source):
 
 
 def _cells(m, names):
-    """Corner triangles, the triangles of each surface group, and the edges of each line group."""
+    """Corner triangles, the triangles of each surface group, the edges of each line group, and the
+    (corner, corner, mid-side) node triples of the second-order cells' edges."""
     tri_blocks, offsets, off = [], {}, 0
     line_blocks, line_offsets, loff = [], {}, 0
+    mids = [np.zeros((0, 3), np.int64)]
     for b, c in enumerate(m.cells):
         data = np.asarray(c.data, np.int64)
         if c.type in _TRI:
@@ -254,10 +297,12 @@ def _cells(m, names):
             offsets[b] = (off, c.type.startswith("quad"), len(data))
             tri_blocks.append(t)
             off += len(t)
+            mids += [data[:, list(e)] for e in _MID_SIDE.get(c.type, ())]
         elif c.type in _LINE:
             line_offsets[b] = (loff, len(data))
             line_blocks.append(data[:, :2])
             loff += len(data)
+            mids += [data[:, list(e)] for e in _MID_SIDE.get(c.type, ())]
     tri = np.vstack(tri_blocks) if tri_blocks else np.zeros((0, 3), np.int64)
     edges = np.vstack(line_blocks) if line_blocks else np.zeros((0, 2), np.int64)
     surf, lines = {}, {}
@@ -287,7 +332,13 @@ def _cells(m, names):
                    for b, sel in enumerate(per_block) if b in line_offsets and sel is not None and len(sel)]
             if idx:
                 lines[name] = edges[np.concatenate(idx)]
-    return tri, surf, lines
+    return tri, surf, lines, np.vstack(mids)
+
+
+#: (corner, corner, mid-side) columns of each second-order cell's edges (gmsh node order)
+_MID_SIDE = {"triangle6": ((0, 1, 3), (1, 2, 4), (2, 0, 5)), "line3": ((0, 1, 2),),
+             "quad8": ((0, 1, 4), (1, 2, 5), (2, 3, 6), (3, 0, 7)),
+             "quad9": ((0, 1, 4), (1, 2, 5), (2, 3, 6), (3, 0, 7))}
 
 
 def _counter_clockwise(p, t):

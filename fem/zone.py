@@ -135,3 +135,50 @@ def loop_dof_nodes(loop, n_vertices, order):
     ids[0::2] = loop.nodes
     ids[1::2] = n_vertices + loop.facets
     return ids
+
+
+#: segments each curved edge of a zone's outline is drawn with (the quadratic's error: sagitta / 64)
+CURVE_SEGMENTS = 8
+
+
+def outline(mesh, loop, segments=CURVE_SEGMENTS):
+    """A zone loop's outline [m]: its corner nodes, each curved edge drawn as the quadratic through its
+    second-order mid-side node (:attr:`fem.mesh.FEMesh.curved`) with ``segments`` straight pieces.
+
+    An edge on the mesh's outside whose curve bulges out of the zone's triangle
+    (and so out of the mesh, where no stress is defined) keeps its chord.
+
+    Returns
+    -------
+    (q, 2) ndarray
+        The outline in the loop's order (the first point not repeated).
+    """
+    a, b = loop.nodes, np.roll(loop.nodes, -1)
+    pa, pb = mesh.p[a], mesh.p[b]
+    mid = mesh.mid_of(a, b)
+    bulge = np.linalg.norm(mid - 0.5 * (pa + pb), axis=1) > 0.0
+    if not bulge.any():
+        return pa.copy()
+    across = np.array([name in mesh.surfaces for name in loop.neighbour])
+    inward = _inside_triangle(mesh, loop.elements, mid)
+    curve = bulge & (across | inward)
+    s = np.arange(segments) / segments
+    pieces = []
+    for k in range(len(a)):
+        if curve[k]:
+            # the quadratic x(s) = a (1-s)(1-2s) + 4 m s (1-s) + b s (2s-1), s in [0, 1)
+            w = np.column_stack([(1 - s) * (1 - 2 * s), 4 * s * (1 - s), s * (2 * s - 1)])
+            pieces.append(w @ np.vstack([pa[k], mid[k], pb[k]]))
+        else:
+            pieces.append(pa[k:k + 1])
+    return np.vstack(pieces)
+
+
+def _inside_triangle(mesh, elements, x, tol=1e-12):
+    """Whether each point ``x[i]`` lies in (or on) triangle ``elements[i]``."""
+    tri = mesh.p[mesh.t[elements]]                          # (k, 3, 2)
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    l1 = ((x[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (x[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])) / det
+    l2 = ((b[:, 0] - a[:, 0]) * (x[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (x[:, 0] - a[:, 0])) / det
+    return (l1 >= -tol) & (l2 >= -tol) & (l1 + l2 <= 1 + tol)

@@ -116,3 +116,48 @@ def sloping_model_with_opening(path, order=2, h_min=0.25, h_max=3.0):
     finally:
         gmsh.finalize()
     return path
+
+
+def disc_zone(path, order=2, radius=1.0, h_zone=0.5, size=8.0, h_rock=1.5):
+    """A rock block [-size/2, size/2]^2 holding the DEM disc of ``radius`` at the origin, its circle
+    meshed with edges about ``h_zone`` long (coarse: a 1 m circle in 12 edges at 0.5), first or second
+    order. Surfaces ``rock`` and ``dem``; lines ``left``, ``right``, ``bottom``, ``top``."""
+    _start()
+    try:
+        occ = gmsh.model.occ
+        block = occ.addRectangle(-0.5 * size, -0.5 * size, 0, size, size)
+        disc = occ.addDisk(0, 0, 0, radius, radius)
+        out, _ = occ.fragment([(2, block)], [(2, disc)])
+        occ.synchronize()
+        areas = {s: occ.getMass(2, s) for _, s in out}
+        dem = min(areas, key=areas.get)
+        rock = [s for s in areas if s != dem]
+        gmsh.model.setPhysicalName(2, gmsh.model.addPhysicalGroup(2, [dem]), "dem")
+        gmsh.model.setPhysicalName(2, gmsh.model.addPhysicalGroup(2, rock), "rock")
+        tol = 1e-6 * size
+        sides = {"left": [], "right": [], "bottom": [], "top": []}
+        for _, c in gmsh.model.getEntities(1):
+            x0, y0, _, x1, y1, _ = gmsh.model.getBoundingBox(1, c)
+            for name, hit in (("left", x1 < -0.5 * size + tol), ("right", x0 > 0.5 * size - tol),
+                              ("bottom", y1 < -0.5 * size + tol), ("top", y0 > 0.5 * size - tol)):
+                if hit:
+                    sides[name].append(c)
+        for name, cs in sides.items():
+            gmsh.model.setPhysicalName(1, gmsh.model.addPhysicalGroup(1, cs), name)
+        gmsh.option.setNumber("Mesh.MeshSizeMax", h_rock)
+        gmsh.option.setNumber("Mesh.MeshSizeMin", 0.5 * h_zone)
+        gmsh.option.setNumber("Mesh.MeshSizeFromCurvature", 0)
+        for dim, tag in gmsh.model.getBoundary([(2, dem)], combined=False, recursive=True):
+            if dim == 0:
+                gmsh.model.mesh.setSize([(0, tag)], h_zone)
+        circle = [c for d, c in gmsh.model.getBoundary([(2, dem)], combined=False)]
+        n = max(int(round(2 * 3.141592653589793 * radius / h_zone)), 3)
+        for c in circle:
+            gmsh.model.mesh.setTransfiniteCurve(abs(c), n + 1)
+        gmsh.model.mesh.generate(2)
+        if order == 2:
+            gmsh.model.mesh.setOrder(2)
+        gmsh.write(str(path))
+    finally:
+        gmsh.finalize()
+    return path
