@@ -368,7 +368,7 @@ def _step(x, r, target, grid, ei, ej, rim, lo, hi, r_mean, corners, iterations, 
         _wall_rows(rows, x, r, f_id, np.einsum("kd,kd->k", x[f_id] - f_p, f_n), f_n, n, W_WALL)
     rows.add((2 * n + np.arange(n))[:, None], np.full((n, 1), W_RADIUS), W_RADIUS * (r - target))
     pi, pj, _ = pairs_within_gap(x, r, 0.0)                       # overlapping pairs ...
-    other = ~np.isin(pi * n + pj, ei * n + ej)                    # ... that are not edges
+    other = ~_sorted_member(pi * n + pj, np.sort(ei * n + ej, kind="stable"))   # ... that are not edges
     _pair_rows(rows, x, r, pi[other], pj[other], n, W_HARD)
     out = np.setdiff1d(np.flatnonzero(s - r < 0), np.union1d(rim, f_id))   # protruding discs
     _wall_rows(rows, x, r, out, s[out], direction[out], n, W_HARD)
@@ -383,6 +383,15 @@ def _step(x, r, target, grid, ei, ej, rim, lo, hi, r_mean, corners, iterations, 
     x = x + step[:2 * n].reshape(n, 2)
     r = np.clip(r + step[2 * n:], lo, hi)
     return x, r, chain
+
+
+def _sorted_member(keys, sorted_keys):
+    """``np.isin(keys, sorted_keys)`` for ascending ``sorted_keys``: a binary search (isin sorted both,
+    13 % of a 500 000-disc packing)."""
+    if len(sorted_keys) == 0:
+        return np.zeros(len(keys), bool)
+    pos = np.minimum(np.searchsorted(sorted_keys, keys), len(sorted_keys) - 1)
+    return sorted_keys[pos] == keys
 
 
 def _removable(x, r, grid, lo):
