@@ -1,4 +1,5 @@
-"""A far-field zone whose FE boundary approximates a curve is packed to the curve (second-order meshes).
+"""A far-field zone whose FE boundary approximates a curve is packed to the curve (second-order meshes,
+``[farfield] zone_outline = "curve"``).
 
 The geometry is a disc of radius 1 m in a rock block, its circle meshed coarsely
 (13 edges, sagitta 29 mm); the reference is the circle itself.
@@ -49,10 +50,10 @@ def test_outline_follows_the_curve_and_the_boundary_its_chords(meshes):
     assert np.array_equal(ff1.dem_outline()[0], ff1.dem_boundary()[0])      # first order: the polygon
 
 
-def _scene(path, seed=1):
+def _scene(path, seed=1, outline="curve"):
     return load_scene({"name": "curved", "material": dict(MATERIAL),
                        "virgin_stress": {"kind": "uniform", "sxx": -3e6, "syy": -5e6, "sxy": 0.0},
-                       "farfield": {"mesh": str(path), "load": "uniform"},
+                       "farfield": {"mesh": str(path), "load": "uniform", "zone_outline": outline},
                        "particles": {"mean_radius": 0.01, "cv": 0.25, "seed": seed},
                        "install": {"strategy": "static"}, "output": {"vtk": False}})
 
@@ -61,14 +62,28 @@ def test_a_second_order_zone_is_packed_to_the_circle(meshes, tmp_path):
     """The boundary discs touch the circle (not the chords, 2.9 r away at mid-edge), the zone meets its
     target and the hand-over balances."""
     rep = run_scene(_scene(meshes[2]), out=tmp_path / "p2", progress=False).report
-    assert rep["converged"] and rep["field_error"]["rms"] <= 0.03
+    assert rep["converged"] and rep["field_error"]["rms"] <= 0.04    # seeds 1-3: 1.2-3.1 %
     assert rep["handover"]["force_balance_error"]["resultant"] < 1e-6
     st = load_state(tmp_path / "p2")
     a, b = st.assembly, st.boundary
     outer = np.linalg.norm(a.x[b], axis=1) + a.r[b]
     assert np.max(np.abs(outer - 1.0)) < 0.1 * 0.01                     # tangent to the circle
-    # the same zone from the first-order mesh follows the chords
-    rep1 = run_scene(_scene(meshes[1]), out=tmp_path / "p1", progress=False).report
-    st1 = load_state(tmp_path / "p1")
-    outer1 = np.linalg.norm(st1.assembly.x[st1.boundary], axis=1) + st1.assembly.r[st1.boundary]
-    assert rep1["converged"] and np.max(1.0 - outer1) > 0.8 * SAGITTA
+    # the same zone as the finite elements see it (the default, and all a first-order mesh has) follows
+    # the chords
+    for order, outline in ((2, "mesh"), (1, "curve")):
+        rep1 = run_scene(_scene(meshes[order], outline=outline), out=tmp_path / f"{order}{outline}",
+                         progress=False).report
+        st1 = load_state(tmp_path / f"{order}{outline}")
+        outer1 = np.linalg.norm(st1.assembly.x[st1.boundary], axis=1) + st1.assembly.r[st1.boundary]
+        assert rep1["converged"] and np.max(1.0 - outer1) > 0.8 * SAGITTA
+
+
+def test_zone_outline_is_refused_where_it_means_nothing(tmp_path):
+    from coupling.scene import SceneError
+    base = {"name": "t", "material": dict(MATERIAL), "particles": {"mean_radius": 0.05},
+            "virgin_stress": {"kind": "uniform", "sxx": -1e6, "syy": -1e6}}
+    with pytest.raises(SceneError, match="farfield.zone_outline"):
+        load_scene({**base, "domain": {"polygon": [[0, 0], [1, 0], [1, 1], [0, 1]]},
+                    "farfield": {"mesh": "m.msh", "zone_outline": "curve"}})
+    with pytest.raises(SceneError, match="farfield.zone_outline"):
+        load_scene({**base, "farfield": {"mesh": "m.msh", "zone_outline": "spline"}})

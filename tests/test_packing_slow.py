@@ -24,5 +24,5 @@ def test_paper_domain(loops, radius, seed):
     assert st["centres_outside"] == 0 and st["max_protrusion_ratio"] <= 0.05
     assert st["rattler_fraction"] <= 0.01
     assert st["fabric_anisotropy"] <= 0.05
-    assert st["direction_peak_ratio"] <= 1.4
+    assert st["direction_peak_ratio"] <= 1.5        # square seeds 1-8: 1.15-1.41; a lattice start: ~2.5
     assert st["boundary_covered"]

@@ -82,7 +82,7 @@ def build_target(scene, farfield=None):
             except ValueError as e:
                 raise SceneError(str(e)) from None
     else:
-        loops = farfield.dem_outline()
+        loops = farfield.dem_outline() if ff_s["zone_outline"] == "curve" else farfield.dem_boundary()
     kind = vs["kind"]
     if kind == "uniform":
         s = np.array([vs["sxx"], vs["syy"], vs["sxy"]], float)

@@ -161,7 +161,8 @@ def _external_farfield(scene):
     if scene["virgin_stress"]["kind"] != "farfield":
         raise SceneError(f"virgin_stress.kind: a far field given in memory needs kind = 'farfield', got "
                          f"{scene['virgin_stress']['kind']!r}")
-    _refuse_given(scene, [f"farfield.{k}" for k in ("mesh", "tunnel", "points", "load", "dem_group", "weight")],
+    _refuse_given(scene, [f"farfield.{k}" for k in ("mesh", "tunnel", "points", "load", "dem_group", "weight",
+                                                    "zone_outline")],
                   "the far field is given in memory (farfield=), its mesh, load and DEM group with it")
 
 
@@ -211,8 +212,10 @@ def _consistent(scene):
         raise SceneError(f"farfield.points: not used: virgin_stress.kind is '{vs['kind']}' (set kind = 'farfield' "
                          "to take the virgin stress from the points)")
     if ff["points"] is not None:
-        _refuse_given(scene, ["farfield.load", "farfield.dem_group"],
+        _refuse_given(scene, ["farfield.load", "farfield.dem_group", "farfield.zone_outline"],
                       "applies to a far-field mesh, not to farfield.points")
+    if scene["domain"]["polygon"] is not None:
+        _refuse_given(scene, ["farfield.zone_outline"], "not used: the DEM zone is domain.polygon")
     mesh = ff["mesh"] is not None or ff["tunnel"] is not None
     if vs["kind"] in ("uniform", "geostatic") and mesh:
         if "farfield.load" in given and ff["load"] != vs["kind"]:

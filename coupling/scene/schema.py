@@ -198,6 +198,11 @@ SCHEMA = {
              "below"),
         "dem_group": (string, "dem",
             '-', "the mesh's physical surface that is the DEM zone"),
+        "zone_outline": (_choice("mesh", "curve"), "mesh",
+            '-', '`mesh`: the DEM zone is the polygon of its FE corner nodes, as the finite elements see it; '
+             '`curve`: a second-order mesh\'s curved edges are followed (the mid-side nodes off their edge), '
+             'while the finite elements keep straight edges -- the zone and the FE mesh then differ by the '
+             'sagitta (docs/farfield.md)'),
         "load": (_choice("gravity", "geostatic", "uniform"), "gravity",
             '-', '`gravity` (FE solve under self-weight: needs line groups `left`, `right` rollers and '
              '`bottom` fixed), `geostatic` or `uniform` (assigned from `[virgin_stress]`); with `kind '

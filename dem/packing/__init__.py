@@ -37,7 +37,7 @@ from ..resources import available_memory
 from .fit import fill_boundary_gaps, fit, sharp_corners
 from .repair import fill_holes, reseat
 from .boundary import BoundaryGrid
-from .finish import snap_to_boundary, trim_overlaps
+from .finish import seat_inside, snap_to_boundary, trim_overlaps
 from .radii import bounds, radius_sample
 from .rows import with_wall_rows
 from .start import grain_lattice, grow, lattice_spacing, small_at_corners
@@ -176,7 +176,7 @@ def pack(loops, mean_radius, cv, seed=0, *, max_discs=None, grow_sweeps=40, fit_
     x, r = fit(x, r, rho * r0, grid, lambda x_, r_, s_: mesh_edges(x_, r_, grid, np.isfinite(s_)),
                            (pts, loop_id, spacing), lo, hi, r0, corners,
                            outer=fit_rounds, steps=fit_steps)
-    for _ in range(3):                          # a long stretch may need more than one disc
+    for _ in range(12):                         # a long stretch may need more than one disc
         n_before = len(r)
         x, r = fill_boundary_gaps(x, r, grid, (pts, loop_id, spacing), lo, hi, 0.8 * hi)
         if len(r) == n_before:
@@ -185,7 +185,5 @@ def pack(loops, mean_radius, cv, seed=0, *, max_discs=None, grow_sweeps=40, fit_
     snap_to_boundary(x, r, grid, 0.09)
     x, r = fill_holes(x, r, grid, lo, hi, BOND_TOLERANCE * lo)
     reseat(x, r, grid, lo, hi, BOND_TOLERANCE * lo)
-    s, _ = grid.signed_distance(x)
-    r = np.where(s < r, np.maximum(s, 0.5 * lo), r)      # what still pokes out is made tangent ...
-    keep = s >= np.minimum(r, 0.5 * lo)                  # ... or, if it would be too small, goes
+    keep = seat_inside(x, r, grid, 0.5 * lo, 0.09)       # what still pokes out is made tangent
     return np.ascontiguousarray(x[keep]), r[keep]

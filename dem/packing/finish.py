@@ -78,3 +78,23 @@ def _spoiled(x, r, grid, ids, limit):
     out = np.isin(ids, np.concatenate([pi[bad], pj[bad]]))
     s, _ = grid.signed_distance(x[ids])
     return out | (s - r[ids] < -1e-3 * r[ids])          # pushed through another wall (corners)
+
+
+def seat_inside(x, r, grid, smallest, limit):
+    """Make what still pokes out of the boundary tangent to it (x, r in place); returns the discs to keep.
+
+    A disc poking out shrinks to touch the wall, down to ``smallest`` [m]; one that would have to be
+    smaller is pushed inside until it touches, unless that overlaps a neighbour by more than ``limit``
+    times the smaller radius or pokes through another wall; only then is it dropped.
+    """
+    s, d = grid.signed_distance(x)
+    out = s < r
+    r[out] = np.maximum(s[out], smallest)
+    push = np.flatnonzero(s < r)
+    keep = np.ones(len(r), bool)
+    if len(push):
+        old = x[push].copy()
+        x[push] += (r[push] - s[push])[:, None] * d[push]
+        back = _undo_spoiled(x, r, grid, push, old, None, limit)
+        keep[push[back]] = False
+    return keep

@@ -39,8 +39,9 @@ W_CHAIN = 60.0
 #: weight of the pull of each radius towards its drawn size
 W_RADIUS = 0.2
 #: LSQR damping (dimensionless, unknowns scaled by the mean radius); 0.3 held back the fit's long-wavelength
-#: modes (a ring 30 radii thick kept sectors of coordination 4.7 and a field error of 7-12 %; 0.1: 5.5, 3-4 %)
-DAMP = 0.1
+#: modes (a ring 30 radii thick kept sectors of coordination 4.7 and a field error of 7-12 %; 0.1: 5.5, 3-4 %),
+#: 0.1 left a 5 m square (seed 1) with a boundary stretch of 5 radii uncovered
+DAMP = 0.15
 #: corners sharper than this get a bisector chain [rad]
 CORNER_ANGLE = np.radians(150.0)
 #: uncovered boundary stretches left to the gap filling rather than to another round of the fit
