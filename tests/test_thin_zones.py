@@ -110,9 +110,9 @@ UNIFORM = {"kind": "uniform", "sxx": -3e6, "syy": -5e6, "sxy": 0.0}
 
 
 @pytest.mark.parametrize("inner, stress, rve_factor, bound", [
-    (0.85, UNIFORM, 2.0, 0.05),                    # 15 r thick (seeds 1-3: 3.2-5.1 %, this seed 3.2 %)
+    (0.85, UNIFORM, 2.0, 0.05),                    # 15 r thick (seeds 1-6: 3.2-5.1 %, this seed 3.2 %)
     (0.85, {"kind": "geostatic", "surface_y": 30.0, "K0": 0.6}, 2.0, 0.05),   # in a gradient
-    (0.70, UNIFORM, 4.0, 0.05),                    # 30 r thick, the default RVE (seeds 1-3: 1.5-3.6 %)
+    (0.70, UNIFORM, 4.0, 0.05),                    # 30 r thick, the default RVE (seeds 1-6: 1.4-3.6 %)
 ])
 def test_a_thin_ring_meets_its_target(tmp_path, inner, stress, rve_factor, bound):
     """Rings 15 and 30 mean radii thick: the field error of the RVE stresses against the target, and
