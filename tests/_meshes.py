@@ -8,6 +8,14 @@ def _start():
     gmsh.model.add("test")
 
 
+def _generate(path, order=1):
+    """Mesh the model (first or second order) and write it to ``path``."""
+    gmsh.model.mesh.generate(2)
+    if order == 2:
+        gmsh.model.mesh.setOrder(2)
+    gmsh.write(str(path))
+
+
 def _graded(curves, h_min, h_max, d_min, d_max):
     f = gmsh.model.mesh.field
     d = f.add("Distance")
@@ -52,8 +60,7 @@ def quarter_plate_with_hole(path, a=1.0, size=20.0, h_min=0.1, h_max=2.5):
             gmsh.model.setPhysicalName(1, gmsh.model.addPhysicalGroup(1, cs), name)
         gmsh.model.setPhysicalName(2, gmsh.model.addPhysicalGroup(2, [surf]), "rock")
         _graded(groups["hole"], h_min, h_max, 0.5 * a, 0.5 * size)
-        gmsh.model.mesh.generate(2)
-        gmsh.write(str(path))
+        _generate(path)
     finally:
         gmsh.finalize()
     return path
@@ -109,10 +116,7 @@ def sloping_model_with_opening(path, order=2, h_min=0.25, h_max=3.0):
         gmsh.model.setPhysicalName(2, gmsh.model.addPhysicalGroup(2, [dem]), "dem")
         zone_curves = [c for _, c in gmsh.model.getBoundary([(2, dem)], oriented=False)]
         _graded(zone_curves, h_min, h_max, 1.0, 15.0)
-        gmsh.model.mesh.generate(2)
-        if order == 2:
-            gmsh.model.mesh.setOrder(2)
-        gmsh.write(str(path))
+        _generate(path, order)
     finally:
         gmsh.finalize()
     return path
@@ -120,7 +124,7 @@ def sloping_model_with_opening(path, order=2, h_min=0.25, h_max=3.0):
 
 def disc_zone(path, order=2, radius=1.0, h_zone=0.5, size=8.0, h_rock=1.5):
     """A rock block [-size/2, size/2]^2 holding the DEM disc of ``radius`` at the origin, its circle
-    meshed with edges about ``h_zone`` long (coarse: a 1 m circle in 12 edges at 0.5), first or second
+    meshed with edges about ``h_zone`` long (coarse: a 1 m circle in 13 edges at 0.5), first or second
     order. Surfaces ``rock`` and ``dem``; lines ``left``, ``right``, ``bottom``, ``top``."""
     _start()
     try:
@@ -154,10 +158,7 @@ def disc_zone(path, order=2, radius=1.0, h_zone=0.5, size=8.0, h_rock=1.5):
         n = max(int(round(2 * 3.141592653589793 * radius / h_zone)), 3)
         for c in circle:
             gmsh.model.mesh.setTransfiniteCurve(abs(c), n + 1)
-        gmsh.model.mesh.generate(2)
-        if order == 2:
-            gmsh.model.mesh.setOrder(2)
-        gmsh.write(str(path))
+        _generate(path, order)
     finally:
         gmsh.finalize()
     return path
