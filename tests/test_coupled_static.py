@@ -61,3 +61,39 @@ def test_a_network_in_balance_is_left_where_it_is():
     x0 = a.x.copy()
     steps, ratio = CoupledStaticSystem(a, LAW, mm).relax(1e-8)
     assert steps == 0 and ratio == 0.0 and np.array_equal(a.x, x0)
+
+
+def test_a_disc_hanging_by_one_bond_gets_its_rotation_held_and_the_bond_carries_its_load():
+    """Disc 1 bonded to the held disc 0 only, loaded across the bond: free to turn, it would roll about the
+    bond (the shear spring's moment has nothing to balance it), a mechanism the step refuses; with its
+    rotation fixed the bond holds it: it moves F_n / kn along the bond and F_t / kt across it."""
+    a = dem.Assembly.from_discs([[0.0, 0.0], [0.2, 0.0]], [0.1, 0.1], 2600.0)
+    dem.bond(a, 1e-6)
+    a.fix(np.array([True, False]))
+    fn, ft = 2e2, -1e2
+    a.f_ext[1] = [fn, ft]
+    system = CoupledStaticSystem(a, LAW)
+    with pytest.raises(np.linalg.LinAlgError, match="mechanism"):
+        system.step()
+    assert np.array_equal(a.x[1], [0.2, 0.0])                            # a refused step moves nothing
+    steps, ratio = system.relax(1e-8)          # the floor: kn times the rounding of x (5.6e-10)
+    assert ratio < 1e-8 and 1 <= steps <= 3
+    # disc 0's rotation turns with the mode too; it is no free particle
+    assert system.turn_held.tolist() == [True, True] and not system.held.any() and system.n_held == 1
+    assert a.x[1, 0] - 0.2 == pytest.approx(fn / LAW.kn, rel=1e-4)
+    assert a.x[1, 1] == pytest.approx(ft / LAW.kt, rel=1e-4)
+    assert a.theta[1] == 0.0
+
+
+def test_a_large_load_that_the_network_carries_is_refused_not_held():
+    """A step beyond the small-strain limit that solves the linear equations is a large load, not a
+    mechanism: nothing is held and the state stays where it was."""
+    a = dem.Assembly.from_discs([[0.0, 0.0], [0.2, 0.0]], [0.1, 0.1], 2600.0)
+    dem.bond(a, 1e-6)
+    a.fix(np.array([True, False]))
+    a.rot_fixed[:] = True
+    a.f_ext[1] = [0.5 * 0.1 * LAW.kn, 0.0]                # half the radius along the bond
+    system = CoupledStaticSystem(a, LAW)
+    assert not system.hold_mechanism()
+    steps, ratio = system.relax(1e-8)
+    assert steps == 0 and ratio > 0.1 and system.n_held == 0 and np.array_equal(a.x[1], [0.2, 0.0])

@@ -135,9 +135,13 @@ def test_the_static_stages_end_where_the_explicit_stages_end(installed, tmp_path
     assert st.method == "static" and ex.method == "explicit"
     assert all(s["steps"] <= 3 for s in runs["static"].report["stages"])
     for a, b in zip(st.stages, ex.stages):
-        rms = np.sqrt(np.mean(np.sum(b.displacement ** 2, axis=1)))
-        assert np.sqrt(np.mean(np.sum((a.displacement - b.displacement) ** 2, axis=1))) <= 0.01 * rms
-        assert np.sqrt(np.mean((a.micro - b.micro) ** 2)) <= 0.002 * SIGMA_V      # measured 3e-4, 4e-4
+        # a disc the static path holds (a mechanism: one at the rim hangs by one bond and rolls in time
+        # steps, by 0.2 of its radius) is where the two may differ: a few, and left out of the comparison
+        keep = ~a.held
+        assert a.n_held <= 1e-3 * len(keep) and b.n_held == 0
+        rms = np.sqrt(np.mean(np.sum(b.displacement[keep] ** 2, axis=1)))
+        assert np.sqrt(np.mean(np.sum((a.displacement - b.displacement)[keep] ** 2, axis=1))) <= 0.01 * rms
+        assert np.sqrt(np.mean((a.micro - b.micro)[keep] ** 2)) <= 0.002 * SIGMA_V      # measured 3e-4, 4e-4
         for k in a.convergence:
             assert a.convergence[k] == pytest.approx(b.convergence[k], abs=0.01 * b.convergence["crown"])
     u = ex.rock.masters.u

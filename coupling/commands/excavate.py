@@ -166,7 +166,7 @@ def make_report(plan, installed, installation, ex, start):
     reasons, warnings = [], []
     stages = [{"lambda": s.lam, "steps": s.steps, "unbalanced_ratio": s.unbalanced_ratio,
                "quasi_static": s.quasi_static, "n_broken": s.n_broken, "n_broken_total": s.n_broken_total,
-               "n_overloaded": s.n_overloaded,
+               "n_overloaded": s.n_overloaded, "n_held": s.n_held,
                "convergence": s.convergence, "force_balance_error": s.force_balance, "seconds": s.seconds}
               for s in ex.stages]
     late = [f"{k + 1} (λ = {s.lam:g}, ratio {s.unbalanced_ratio:.2e})" for k, s in enumerate(ex.stages)

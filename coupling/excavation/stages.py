@@ -63,7 +63,9 @@ class Stage:
     ``convergence`` maps the probes (crown, invert, left, right) to the wall's
     inward displacement since the installed state [m]; ``steps`` are time
     steps (explicit) or Newton steps (static); ``n_overloaded`` the bonds a
-    static stage loads beyond the strengths (which would break); ``n_broken`` counts
+    static stage loads beyond the strengths (which would break); ``held`` marks
+    the free particles a static stage holds in place or whose rotation it
+    fixes (floating clusters, mechanisms the loads drive); ``n_broken`` counts
     the bonds that broke in this stage, ``n_broken_total`` since the
     installation; ``force_balance`` is the interface's (None without a far
     field); ``x``, ``velocity``, ``micro``, ``averaged``, ``displacement`` the
@@ -80,11 +82,17 @@ class Stage:
     force_balance: dict
     seconds: float
     n_overloaded: int = 0
+    held: np.ndarray = None
     x: np.ndarray = None
     velocity: np.ndarray = None
     micro: np.ndarray = None
     averaged: np.ndarray = None
     displacement: np.ndarray = None
+
+    @property
+    def n_held(self):
+        """Free particles the static stage held (``held``), 0 for time steps."""
+        return 0 if self.held is None else int(np.count_nonzero(self.held))
 
 
 @dataclass
@@ -252,7 +260,7 @@ def _excavate(state, opening, settings, farfield, bars, method, why):
         relax = static.relaxation(a, law, masters, settings)
         bar.done(f"{relax.system.n_unknowns} unknowns")
     else:
-        relax = _explicit_relaxation(solver, settings)
+        relax = _explicit_relaxation(solver, settings, a.n)
     f0, t0_ext = a.f_ext.copy(), a.t_ext.copy()
     out.seconds["setup"] = time.perf_counter() - t0
     t1 = time.perf_counter()
@@ -262,8 +270,7 @@ def _excavate(state, opening, settings, farfield, bars, method, why):
         a.t_ext[:] = t0_ext + lam * f_wall[:, 2]
         t = time.perf_counter()
         broken_before = int(np.count_nonzero(a.state == dem.BROKEN))
-        steps, ratio, reached, n_over = relax(bar)
-        out.stages.append(_measure(out, lam, steps, ratio, reached, n_over, near, state, slaves, broken_before, t))
+        out.stages.append(_measure(out, lam, relax(bar), near, state, slaves, broken_before, t))
         s = out.stages[-1]
         bar.done(f"{s.steps} {'Newton' if method == 'static' else ''} steps, ratio {s.unbalanced_ratio:.2e}, "
                  + (f"{s.n_overloaded} bonds overloaded" if method == "static" else f"{s.n_broken} bonds broke"))
@@ -271,19 +278,22 @@ def _excavate(state, opening, settings, farfield, bars, method, why):
     return out
 
 
-def _explicit_relaxation(solver, settings):
-    """A stage relaxed in time steps: (steps, ratio, reached, 0) for a progress bar."""
+def _explicit_relaxation(solver, settings, n):
+    """A stage relaxed in time steps: (steps, ratio, reached, 0, nothing held) for a progress bar."""
     def relax(bar):
         steps_before = solver.steps
         reached = solver.run(settings.max_steps, monitor_every=MONITOR_EVERY, until_ratio=settings.until_ratio,
                              progress=lambda k, n: bar.update(k / n))
         ratio = solver.history.unbalanced_ratio[-1] if solver.history.unbalanced_ratio else solver.unbalanced_ratio()
-        return solver.steps - steps_before, float(ratio), bool(reached or ratio < settings.until_ratio), 0
+        return (solver.steps - steps_before, float(ratio), bool(reached or ratio < settings.until_ratio), 0,
+                np.zeros(n, bool))
     return relax
 
 
-def _measure(out, lam, steps, ratio, reached, n_over, near, state, slaves, broken_before, t):
-    """The :class:`Stage` of the state now."""
+def _measure(out, lam, relaxed, near, state, slaves, broken_before, t):
+    """The :class:`Stage` of the state now; ``relaxed`` the relaxation's (steps, ratio, reached, n_overloaded,
+    held)."""
+    steps, ratio, reached, n_over, held = relaxed
     solver, rock, a = out.solver, out.rock, out.assembly
     d = a.x - out.x_installed
     conv = {p.name: float(np.mean(d[ids] @ p.inward)) for p, ids in zip(out.probes, near)}
@@ -297,7 +307,7 @@ def _measure(out, lam, steps, ratio, reached, n_over, near, state, slaves, broke
     averaged = dstress.rve_average(a.x, a.r, micro, out.loops, out.r_rve)
     broken = int(np.count_nonzero(a.state == dem.BROKEN))
     return Stage(float(lam), int(steps), float(ratio), bool(reached), broken - broken_before, broken, conv, fb,
-                 time.perf_counter() - t, int(n_over), a.x.copy(), a.v.copy(), micro, averaged, d)
+                 time.perf_counter() - t, int(n_over), held.copy(), a.x.copy(), a.v.copy(), micro, averaged, d)
 
 
 def _p0(state, full, core, probes):

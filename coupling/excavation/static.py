@@ -45,7 +45,7 @@ class StaticRelaxation:
         self.system = CoupledStaticSystem(assembly, law, masters)
 
     def __call__(self, bar):
-        """Relax the stage: (Newton steps, unbalanced ratio, reached, bonds overloaded)."""
+        """Relax the stage: (Newton steps, unbalanced ratio, reached, bonds overloaded, (n,) bool particles held)."""
         a = self.assembly
         steps, ratio = self.system.relax(self.until_ratio)       # a mechanism ends it out of balance
         bar.update(1.0)
@@ -55,7 +55,8 @@ class StaticRelaxation:
         a.v[:] = 0.0
         a.omega[:] = 0.0
         pi, pj, _, f = pair_forces_at(a, self.system.law, pairs=a.state == BONDED)     # unbreakable: the loads
-        return steps, ratio, bool(ratio < self.until_ratio), overloaded(a.x, pi, pj, f[:, :2], self.law)
+        return (steps, ratio, bool(ratio < self.until_ratio), overloaded(a.x, pi, pj, f[:, :2], self.law),
+                self.system.held_free)
 
 
 def relaxation(assembly, law, masters, settings):

@@ -7,10 +7,10 @@
   carrying a condensed elastic body (:class:`CoupledStaticSystem`), relaxed
   by Newton steps against the explicit law.
 """
-from .coupled import MAX_NEWTON, CoupledStaticSystem, apply_increment, largest_motion
+from .coupled import MAX_NEWTON, MECHANISM_MISS, CoupledStaticSystem, apply_increment, largest_motion
 from .network import (MECHANISM_ROUNDS, REGULARISATION, RESIDUAL_TOLERANCE, SMALL_STRAIN, StaticSolution,
                       StaticSystem, rattlers, solve_static, static_micro_stress, static_pair_forces, unsupported)
 
-__all__ = ["CoupledStaticSystem", "MAX_NEWTON", "MECHANISM_ROUNDS", "REGULARISATION", "RESIDUAL_TOLERANCE",
-           "SMALL_STRAIN", "StaticSolution", "StaticSystem", "apply_increment", "largest_motion", "rattlers",
+__all__ = ["CoupledStaticSystem", "MAX_NEWTON", "MECHANISM_MISS", "MECHANISM_ROUNDS", "REGULARISATION",
+           "RESIDUAL_TOLERANCE", "SMALL_STRAIN", "StaticSolution", "StaticSystem", "apply_increment", "largest_motion", "rattlers",
            "solve_static", "static_micro_stress", "static_pair_forces", "unsupported"]

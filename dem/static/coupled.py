@@ -17,7 +17,8 @@ alone leaves an unbalance of the order of the strain).
 Particles that no path of bonds and touching contacts ties to a prescribed
 particle or to a slave (floating clusters) are held where they are; a
 Newton step that would move a particle by more than
-:data:`dem.static.SMALL_STRAIN` of its radius is refused (a mechanism).
+:data:`dem.static.SMALL_STRAIN` of its radius is refused (a mechanism), and
+what it moves is held (:meth:`CoupledStaticSystem.hold_mechanism`).
 """
 import math
 from dataclasses import replace
@@ -27,12 +28,14 @@ import scipy.sparse as sp
 
 from ..solver import pair_forces_at, resultants
 from .factor import Factorisation
-from .network import REGULARISATION, SMALL_STRAIN, unsupported
+from .network import MECHANISM_ROUNDS, REGULARISATION, SMALL_STRAIN, unsupported
 from .ordering import nested_dissection
 from ..stiffness import assemble, engaged_pairs, pair_geometry
 
 #: Newton steps at most per :meth:`CoupledStaticSystem.relax`
 MAX_NEWTON = 8
+#: a step that misses the linear equations by more than this (relative, largest entry) is loading a mechanism
+MECHANISM_MISS = 1e-6
 
 
 class CoupledStaticSystem:
@@ -56,7 +59,10 @@ class CoupledStaticSystem:
     law : ContactLaw
         ``law`` with unbreakable bonds (the residuals' law).
     held : (n,) bool
-        Free particles held (no path of bonds or contacts to a support).
+        Free particles held (no path of bonds or contacts to a support, or a
+        mechanism's that holding its rotation did not stop).
+    turn_held : (n,) bool
+        Rotations fixed (a mechanism the loads drive, :meth:`hold_mechanism`).
     bonds : (p,) bool
         The pairs in the network.
     n_unknowns : int
@@ -75,17 +81,23 @@ class CoupledStaticSystem:
         # explicit law's tangent, so that the Newton steps converge
         # Particles with fewer than two bonds stay free (the shift takes their zero modes; they are the wall's
         # discs that the core held): holding them would leave their pairs' forces out of the tangent.
-        engaged = engaged_pairs(a)
-        support = a.kinematic | slave
-        self.held = unsupported(a.pi, a.pj, engaged, support, np.zeros(n, bool))
-        self.bonds = engaged & ~(self.held[a.pi] | self.held[a.pj])
-        degree = np.bincount(np.concatenate([a.pi[self.bonds], a.pj[self.bonds]]), minlength=n)
+        self._engaged = engaged_pairs(a)
         self.slave = slave
-        free_t = ~(a.kinematic | slave | self.held)
-        free_r = ~(a.rot_fixed | self.held) & (degree > 0) & (law.kt > 0)
+        self._build(unsupported(a.pi, a.pj, self._engaged, a.kinematic | slave, np.zeros(n, bool)), np.zeros(n, bool))
+
+    def _build(self, held, turn_held):
+        """Assemble and factorise ``K_c`` with the particles ``held`` in place and the rotations
+        ``turn_held`` fixed (a pair with one held end stays in the network, a spring to a fixed point)."""
+        a, law, n = self.assembly, self.law, self.assembly.n
+        self.held, self.turn_held = held, turn_held
+        self.bonds = self._engaged & ~(held[a.pi] & held[a.pj])
+        degree = np.bincount(np.concatenate([a.pi[self.bonds], a.pj[self.bonds]]), minlength=n)
+        free_t = ~(a.kinematic | self.slave | held)
+        free_r = ~(a.rot_fixed | held | turn_held) & (degree > 0) & (law.kt > 0)
         self.t_map = self._map(free_t, free_r)
         k = assemble(a.x, a.r, a.pi[self.bonds], a.pj[self.bonds], law.kn, law.kt if law.kt > 0 else 0.0)
         kc = (self.t_map.T @ k @ self.t_map).tocsc()
+        masters = self.masters
         if len(self._m_free):
             s = masters.stiffness[np.ix_(self._m_free, self._m_free)]
             ms = np.arange(self.t_map.shape[1] - len(self._m_free), self.t_map.shape[1])
@@ -98,7 +110,8 @@ class CoupledStaticSystem:
         d = sp.diags(self._scale)
         # the shift (dem.static's) removes the zero modes of free rotations (two discs turning against each
         # other about a bond); the Newton steps converge against the unshifted residual all the same
-        shifted = d @ kc @ d + REGULARISATION * sp.identity(kc.shape[0])
+        self._ks = (d @ kc @ d).tocsr()
+        shifted = self._ks + REGULARISATION * sp.identity(kc.shape[0])
         self._lu = Factorisation(shifted, self._order(free_t, free_r))
         self.n_unknowns = kc.shape[0]
 
@@ -153,6 +166,15 @@ class CoupledStaticSystem:
             out[-len(self._m_free):] += rock[self._m_free]
         return out
 
+    def _increment(self):
+        """The Newton increment of every particle DOF (n, 3) and of the unknowns (unscaled), and how far it
+        misses the linear equations (the largest entry of ``b - K_c d`` over the largest of ``b``, scaled)."""
+        b = self._scale * self.residual()
+        y = self._lu.solve(b)
+        miss = np.abs(b - self._ks @ y).max(initial=0.0) / max(np.abs(b).max(initial=0.0), np.finfo(float).tiny)
+        d = self._scale * y
+        return (self.t_map @ d).reshape(-1, 3), d, float(miss)
+
     def step(self):
         """One Newton step: solve ``K_c d = residual`` and move the state by ``d`` (in place).
 
@@ -162,8 +184,7 @@ class CoupledStaticSystem:
             The step would move a particle by more than :data:`dem.static.SMALL_STRAIN` of its radius
             or turn it by more (a mechanism the loads drive); the state is left as it was.
         """
-        d = self._scale * self._lu.solve(self._scale * self.residual())
-        full = (self.t_map @ d).reshape(-1, 3)
+        full, d, _ = self._increment()
         a = self.assembly
         motion = largest_motion(a, full)
         if not motion <= SMALL_STRAIN:
@@ -175,6 +196,42 @@ class CoupledStaticSystem:
             u = m.u.ravel()
             u[self._m_free] += d[-len(self._m_free):]
             m.u[:] = u.reshape(-1, 2)
+
+    def hold_mechanism(self):
+        """Hold what the loads drive as a mechanism, and factorise again; False if nothing stands out.
+
+        A load on a zero mode of the network (a disc hanging by one pair rolls
+        about it) has no solution: the shifted factorisation answers with
+        the mode at about 1/REGULARISATION times that load, and the step
+        misses the linear equations by the load itself. Only then
+        (:data:`MECHANISM_MISS`) are the particles whose step exceeds
+        :data:`dem.static.SMALL_STRAIN` caught; a large step that solves the
+        equations is a large load, not a mechanism, and is refused as such.
+        A caught particle's rotation is fixed first (the pair then holds its
+        translation, so its force balance still counts); caught again, it is
+        held in place.
+        """
+        full, _, miss = self._increment()
+        a = self.assembly
+        motion = np.maximum(np.hypot(full[:, 0], full[:, 1]) / a.r, np.abs(full[:, 2]))
+        caught = motion > SMALL_STRAIN
+        if miss <= MECHANISM_MISS or not caught.any():
+            return False
+        turning = caught & ~(a.rot_fixed | self.turn_held | self.held)
+        self._build(self.held | (caught & ~turning), self.turn_held | turning)
+        return True
+
+    @property
+    def held_free(self):
+        """(n,) bool: the free particles held in place or with their rotation fixed (floating clusters,
+        mechanisms)."""
+        a = self.assembly
+        return (self.held | self.turn_held) & ~(a.kinematic | self.slave)
+
+    @property
+    def n_held(self):
+        """How many free particles :attr:`held_free` marks."""
+        return int(np.count_nonzero(self.held_free))
 
     def unbalanced_ratio(self):
         """Mean unbalanced force of the free particles and masters over the mean pair force (as
@@ -199,15 +256,23 @@ class CoupledStaticSystem:
 
     def relax(self, until_ratio, max_steps=MAX_NEWTON):
         """Newton steps (one at least, unless the state is in exact balance) until the unbalanced ratio
-        is below ``until_ratio``; (steps, ratio). A step refused as a mechanism (:meth:`step`) ends
-        them: the state stays where the last step took it, its ratio says it is not in balance."""
+        is below ``until_ratio``; (steps, ratio).
+
+        A step refused as a mechanism (:meth:`step`) holds what the mechanism
+        moves (:meth:`hold_mechanism`, up to :data:`dem.static.MECHANISM_ROUNDS`
+        times) and is tried again; refused still, the steps end: the state
+        stays where the last step took it, its ratio says it is not in balance.
+        """
         ratio = self.unbalanced_ratio()
-        steps = 0
+        steps = rounds = 0
         while (ratio >= until_ratio or (steps == 0 and ratio > 0)) and steps < max_steps:
             try:
                 self.step()
             except np.linalg.LinAlgError:
-                break
+                if rounds == MECHANISM_ROUNDS or not self.hold_mechanism():
+                    break
+                rounds += 1
+                continue
             steps += 1
             ratio = self.unbalanced_ratio()
         return steps, ratio
@@ -233,4 +298,4 @@ def apply_increment(a, d, bonds, lever="contact"):
     a.theta += d[:, 2]
 
 
-__all__ = ["CoupledStaticSystem", "apply_increment", "largest_motion"]
+__all__ = ["CoupledStaticSystem", "MAX_NEWTON", "MECHANISM_MISS", "apply_increment", "largest_motion"]
