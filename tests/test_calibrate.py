@@ -129,12 +129,16 @@ def test_a_new_measurement_lies_within_the_table_spread():
     for key in ("E_over_kn", "nu"):
         mean, std = t[key]["mean"][k], t[key]["std"][k]
         assert abs(m[key] - mean) <= max(3 * std, 0.02 * abs(mean))
-    # and a seed of the table reproduces its entry: packing and solve are deterministic
+    # and a seed of the table reproduces its entry: to the last bit on one machine (packing and solve are
+    # deterministic), to 1e-3 on another CPU, whose vector width rounds sums differently and whose rounding
+    # the packing's iterations amplify (4e-5 measured on an AVX2 machine against a table made elsewhere)
     seed = md["seeds"][0]
     x, r, _ = calibrate.square_packing(md["n_discs"], cv=md["cv"], seed=seed)
     again = calibrate.measure_moduli(x, r, 0.2)
-    assert again["E_over_kn"] == pytest.approx(t["E_over_kn"]["per_seed"][0, k], rel=1e-9)
-    assert again["nu"] == pytest.approx(t["nu"]["per_seed"][0, k], rel=1e-9)
+    x2, r2, _ = calibrate.square_packing(md["n_discs"], cv=md["cv"], seed=seed)
+    assert np.array_equal(x2, x) and np.array_equal(r2, r)
+    assert again["E_over_kn"] == pytest.approx(t["E_over_kn"]["per_seed"][0, k], rel=1e-3)
+    assert again["nu"] == pytest.approx(t["nu"]["per_seed"][0, k], rel=1e-3)
 
 
 def test_regenerate_writes_a_table_that_loads(tmp_path):
