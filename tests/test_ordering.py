@@ -7,7 +7,7 @@ import scipy.sparse.linalg as sla
 import dem
 from dem.lattice import jittered_polydisperse
 from dem.static import StaticSystem
-from dem.static.factor import Factorisation
+from dem.static.factor import SuperLU
 from dem.static.ordering import dof_order, nested_dissection
 
 
@@ -55,6 +55,6 @@ def test_the_factorisation_solves_as_superlus_colamd_with_less_fill():
     rhs = np.random.default_rng(1).standard_normal(k.shape[0])
     colamd = sla.splu(k, permc_spec="COLAMD")
     b = a.state == dem.BONDED
-    ours = Factorisation(k, dof_order(nested_dissection(a.x, a.pi[b], a.pj[b]), ~system.known))
+    ours = SuperLU(k, dof_order(nested_dissection(a.x, a.pi[b], a.pj[b]), ~system.known))
     np.testing.assert_allclose(ours.solve(rhs), colamd.solve(rhs), rtol=1e-9, atol=1e-9 * np.abs(rhs).max())
     assert ours.nnz < 0.9 * (colamd.L.nnz + colamd.U.nnz)      # 0.84 here; 0.68 at 2e4, 0.59 at 1e5 discs

@@ -9,8 +9,9 @@ master DOFs; a slave's translation is ``W u_masters`` (its weights). With
 
 ``K`` the bonded network's (:func:`dem.stiffness.assemble`) and ``S`` the
 masters' body. :class:`CoupledStaticSystem` factorises ``K_c`` once (Jacobi
-scaled, shifted by :data:`dem.static.REGULARISATION`, SuperLU in nested-dissection order) and takes Newton steps with it against the explicit law's
-own resultants (:func:`dem.solver.resultants`), so the state it leaves is in
+scaled, shifted by :data:`dem.static.REGULARISATION`,
+:func:`dem.static.factor.factorise`) and takes Newton steps with it against
+the explicit law's own resultants (:func:`dem.solver.resultants`), so the state it leaves is in
 equilibrium for the explicit solver as well (bonds rotate: a linear solve
 alone leaves an unbalance of the order of the strain).
 
@@ -27,7 +28,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from ..solver import pair_forces_at, resultants
-from .factor import Factorisation
+from .factor import factorise
 from .network import MECHANISM_ROUNDS, REGULARISATION, SMALL_STRAIN, unsupported
 from .ordering import nested_dissection
 from ..stiffness import assemble, engaged_pairs, pair_geometry
@@ -53,6 +54,9 @@ class CoupledStaticSystem:
     masters : dem.masters.Masters or None
         The master nodes (``stiffness``, ``force0``, ``fixed``, ``u``); None:
         every kinematic particle is held.
+    solver : str, optional
+        The factorisation, a name in :data:`dem.static.factor.SOLVERS`
+        (default :func:`dem.static.factor.default_solver`).
 
     Attributes
     ----------
@@ -68,8 +72,9 @@ class CoupledStaticSystem:
     n_unknowns : int
     """
 
-    def __init__(self, assembly, law, masters=None):
+    def __init__(self, assembly, law, masters=None, solver=None):
         a = self.assembly = assembly
+        self.solver = solver
         # elastic: a bond beyond the strengths is not broken here (the caller counts such bonds)
         self.law = replace(law, tensile_strength=math.inf, shear_strength=math.inf)
         self.masters = masters
@@ -112,7 +117,7 @@ class CoupledStaticSystem:
         # other about a bond); the Newton steps converge against the unshifted residual all the same
         self._ks = (d @ kc @ d).tocsr()
         shifted = self._ks + REGULARISATION * sp.identity(kc.shape[0])
-        self._lu = Factorisation(shifted, self._order(free_t, free_r))
+        self._lu = factorise(shifted, lambda: self._order(free_t, free_r), self.solver)
         self.n_unknowns = kc.shape[0]
 
     def _map(self, free_t, free_r):

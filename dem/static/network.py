@@ -45,7 +45,7 @@ from .. import stress as _stress
 from ..assembly import BONDED
 from ..law import ContactLaw
 from ..stiffness import LEVERS, assemble, pair_geometry
-from .factor import Factorisation
+from .factor import factorise
 from .ordering import dof_order, nested_dissection
 
 __all__ = ["StaticSolution", "StaticSystem", "solve_static", "static_pair_forces",
@@ -171,6 +171,9 @@ class StaticSystem:
     lever : str
         Lever arms of the springs: ``"contact"`` (r + gap/2, insitu's law)
         or ``"midpoint"`` (half the centre distance, LAMMPS's BPM bond).
+    solver : str, optional
+        The factorisation, a name in :data:`dem.static.factor.SOLVERS`
+        (default :func:`dem.static.factor.default_solver`).
 
     Attributes
     ----------
@@ -191,20 +194,20 @@ class StaticSystem:
     Notes
     -----
     The free block of K is scaled symmetrically to a unit diagonal, shifted
-    by :data:`REGULARISATION` and factorised once by SuperLU
-    (:class:`dem.static.factor.Factorisation`: the particles in nested-dissection order,
-    :mod:`dem.static.ordering`); each :meth:`solve` is a
+    by :data:`REGULARISATION` and factorised once (:func:`dem.static.factor.factorise`:
+    PARDISO where MKL is installed, else SuperLU with the particles in
+    nested-dissection order, :mod:`dem.static.ordering`); each :meth:`solve` is a
     few triangular solves, refined against the unshifted matrix until the
     residual is below :data:`RESIDUAL_TOLERANCE` (the shift then changes
     nothing but the mechanism components, which it sets to zero).
     """
 
-    def __init__(self, assembly, law, fixed=None, rotations_fixed=None, lever="contact"):
+    def __init__(self, assembly, law, fixed=None, rotations_fixed=None, lever="contact", solver=None):
         if not isinstance(law, ContactLaw):
             raise ValueError("law: expected a dem.ContactLaw")
         if lever not in LEVERS:
             raise ValueError(f"lever: expected one of {LEVERS}, got {lever!r}")
-        self.lever = lever
+        self.lever, self.solver = lever, solver
         a = assembly
         a.validate()
         n = a.n
@@ -239,8 +242,8 @@ class StaticSystem:
         s = sp.diags(self._scale)
         self._ks = (s @ kff @ s).tocsc()
         shifted = (self._ks + REGULARISATION * sp.identity(kff.shape[0])).tocsc()
-        order = dof_order(nested_dissection(a.x, a.pi[self.bonds], a.pj[self.bonds]), free)
-        self._lu = Factorisation(shifted, order)
+        self._lu = factorise(shifted, lambda: dof_order(nested_dissection(a.x, a.pi[self.bonds], a.pj[self.bonds]),
+                                                         free), self.solver)
 
     @property
     def n_unknowns(self):

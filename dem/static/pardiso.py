@@ -1,0 +1,174 @@
+"""MKL PARDISO's sparse Cholesky of a symmetric positive definite matrix, through ``ctypes``.
+
+The ``mkl`` wheel (PyPI) ships ``libmkl_rt``; this module binds its
+``pardiso_64`` (64-bit integers: a million discs' factors pass 2^31 entries)
+for real symmetric positive definite matrices (``mtype = 2``): the upper
+triangle in CSR, zero-based, METIS nested dissection, no pivoting. MKL runs
+sequential (its threading layer set before its first call), so that a seed
+gives the same numbers on any thread count; a factorisation's analysis (the
+ordering and the symbolic factor) is kept for a later matrix of the same
+pattern (:meth:`Pardiso.refactor`).
+
+The figures against SuperLU are in :mod:`dem.static.factor`.
+"""
+import ctypes
+import glob
+import os
+import site
+import sys
+
+import numpy as np
+import scipy.sparse as sp
+
+#: MKL's sequential threading layer (MKL_Set_Threading_Layer)
+_SEQUENTIAL = 1
+#: the real symmetric positive definite matrix type
+_SPD = 2
+#: PARDISO's error codes
+_ERRORS = {-1: "input inconsistent", -2: "not enough memory", -3: "reordering problem",
+           -4: "zero pivot, numerical factorisation problem", -5: "unclassified internal error",
+           -6: "reordering failed", -7: "diagonal matrix is singular", -8: "32-bit integer overflow",
+           -9: "not enough memory for out-of-core", -10: "error opening out-of-core files",
+           -11: "read/write error with out-of-core files", -12: "pardiso_64 called from a 32-bit library",
+           -13: "interrupted by the mkl_progress function"}
+
+_library = None
+
+
+def _mkl():
+    """The loaded ``libmkl_rt`` (sequential), or raise ImportError."""
+    global _library
+    if _library is None:
+        paths = []
+        for prefix in dict.fromkeys([sys.prefix, sys.base_prefix, site.USER_BASE or sys.prefix]):
+            paths += sorted(glob.glob(os.path.join(prefix, "lib", "libmkl_rt.so*")), key=len)
+        if not paths:
+            raise ImportError("libmkl_rt not found (pip install mkl)")
+        lib = ctypes.CDLL(paths[0])
+        lib.MKL_Set_Threading_Layer.argtypes = [ctypes.c_int]
+        lib.MKL_Set_Threading_Layer(_SEQUENTIAL)
+        p = ctypes.POINTER(ctypes.c_int64)
+        lib.pardiso_64.argtypes = [ctypes.c_void_p, p, p, p, p, p, ctypes.c_void_p, p, p, p, p, p, p,
+                                   ctypes.c_void_p, ctypes.c_void_p, p]
+        lib.pardiso_64.restype = None
+        _library = lib
+    return _library
+
+
+def available():
+    """Whether MKL PARDISO can be loaded here."""
+    try:
+        _mkl()
+    except (ImportError, OSError, AttributeError):
+        return False
+    return True
+
+
+def _int64(x):
+    return ctypes.byref(ctypes.c_int64(x))
+
+
+class Pardiso:
+    """``A = L D L^T`` of a symmetric positive definite sparse matrix (PARDISO, METIS order).
+
+    Parameters
+    ----------
+    matrix : scipy.sparse matrix (m, m)
+        Symmetric positive definite; its upper triangle is used.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        PARDISO's analysis or factorisation failed (its error named).
+    MemoryError
+        It ran out of memory.
+    """
+
+    def __init__(self, matrix):
+        self._lib = _mkl()
+        self._pt = np.zeros(64, np.int64)           # PARDISO's internal handle
+        self._iparm = np.zeros(64, np.int64)
+        ip = self._iparm
+        ip[0] = 1        # these values, not the defaults
+        ip[1] = 2        # METIS nested dissection
+        ip[7] = 0        # iterative refinement only when pivots were perturbed (never for SPD)
+        ip[9] = 8        # pivot perturbation 1e-8 (unused for SPD)
+        ip[17] = -1      # report the factor's entries
+        ip[34] = 1       # zero-based indices
+        self._live = False
+        self._set(matrix)
+        self._live = True                           # from here PARDISO may hold memory (released by __del__)
+        self._call(11)                              # analysis: ordering and symbolic factorisation
+        self._call(22)                              # numerical factorisation
+
+    def _set(self, matrix):
+        u = sp.triu(sp.csr_matrix(matrix, dtype=float), format="csr")
+        u.sum_duplicates()
+        u.sort_indices()
+        if u.shape[0] != u.shape[1]:
+            raise ValueError(f"matrix: expected a square matrix, got {u.shape}")
+        if np.any(u.diagonal() <= 0):
+            raise np.linalg.LinAlgError("matrix: a diagonal entry is not positive (not positive definite)")
+        self.m = u.shape[0]
+        self._data = np.ascontiguousarray(u.data, np.float64)
+        self._indptr = np.ascontiguousarray(u.indptr, np.int64)
+        self._indices = np.ascontiguousarray(u.indices, np.int64)
+
+    def _call(self, phase, b=None):
+        x = None
+        nrhs = 1
+        if b is not None:
+            b = np.asfortranarray(b, np.float64)
+            nrhs = 1 if b.ndim == 1 else b.shape[1]
+            x = np.zeros_like(b)
+        err = ctypes.c_int64(0)
+        p64 = ctypes.POINTER(ctypes.c_int64)
+        self._lib.pardiso_64(self._pt.ctypes.data, _int64(1), _int64(1), _int64(_SPD), _int64(phase),
+                             _int64(self.m), self._data.ctypes.data, self._indptr.ctypes.data_as(p64),
+                             self._indices.ctypes.data_as(p64), None, _int64(nrhs),
+                             self._iparm.ctypes.data_as(p64), _int64(0),
+                             None if b is None else b.ctypes.data, None if x is None else x.ctypes.data,
+                             ctypes.byref(err))
+        if err.value == -2:
+            raise MemoryError(f"PARDISO phase {phase}: not enough memory for the factorisation of "
+                              f"{self.m} unknowns")
+        if err.value != 0:
+            raise np.linalg.LinAlgError(f"PARDISO phase {phase}: {_ERRORS.get(err.value, 'error')} "
+                                        f"(error {err.value})")
+        return x
+
+    def refactor(self, matrix):
+        """Factorise ``matrix`` of the same sparsity pattern again, keeping the analysis."""
+        u = sp.triu(sp.csr_matrix(matrix, dtype=float), format="csr")
+        u.sum_duplicates()
+        u.sort_indices()
+        if (u.shape[0] != self.m or len(u.indices) != len(self._indices)
+                or not np.array_equal(u.indptr, self._indptr) or not np.array_equal(u.indices, self._indices)):
+            raise ValueError("matrix: not the sparsity pattern analysed")
+        self._data = np.ascontiguousarray(u.data, np.float64)
+        self._call(22)
+
+    @property
+    def nnz(self):
+        """Entries stored in the factor (PARDISO's count)."""
+        return int(self._iparm[17])
+
+    @property
+    def peak_memory(self):
+        """The factorisation's peak memory [bytes] (PARDISO's count: analysis or factor and solve, larger)."""
+        return int(max(self._iparm[14], self._iparm[15] + self._iparm[16])) * 1024
+
+    def solve(self, b):
+        """``A^-1 b`` for a vector (m,) or a block (m, k)."""
+        return self._call(33, np.asarray(b, float))
+
+    def __del__(self):
+        if getattr(self, "_live", False):
+            try:
+                self._call(-1)
+            except Exception:      # noqa: BLE001 - the interpreter may be shutting down
+                pass
+            self._live = False
+
+
+__all__ = ["Pardiso", "available"]
