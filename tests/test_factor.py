@@ -6,7 +6,7 @@ import pytest
 import scipy.sparse as sp
 
 import dem
-from dem.static import CoupledStaticSystem, StaticSystem, solve_static
+from dem.static import CoupledStaticSystem, StaticSystem
 from dem.static.factor import SOLVERS, available_solvers, default_solver, factorise
 from dem.static.pardiso import Pardiso, available
 
