@@ -14,11 +14,11 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from scipy.spatial import cKDTree
 
 from geometry import boundary_distance, points_in_domain
 
-from .geometry import circle_domain_area, lens_area
+from .geometry import circle_domain_area
+from .rve import rve_sums, rve_transpose_sums
 
 __all__ = [
     "pair_csr",
@@ -259,16 +259,6 @@ def reaction_correction(sigma, r, reaction, reaction_moment, constrained, sign_a
 
 
 # ------------------------------------------------------------ RVE average
-def _rve_weights(x, r, r_rve, points):
-    """Pairs (point q, particle p) with ``w = |disc_p ∩ RVE_q| > 0`` [m^2]."""
-    tree = cKDTree(x)
-    qtree = tree if points is None else cKDTree(points)
-    pairs = qtree.sparse_distance_matrix(tree, r_rve + r.max(), output_type="ndarray")
-    w = lens_area(pairs["v"], r_rve, r[pairs["j"]])
-    keep = w > 0.0
-    return pairs["i"][keep], pairs["j"][keep], w[keep]
-
-
 def _rve_setup(x, r, loops, r_rve, points):
     x = np.ascontiguousarray(x, dtype=float)
     r = np.ascontiguousarray(r, dtype=float)
@@ -276,11 +266,8 @@ def _rve_setup(x, r, loops, r_rve, points):
         raise ValueError(f"x, r: expected (n, 2) and (n,), got {x.shape} and {r.shape}")
     if not r_rve > 0:
         raise ValueError(f"r_rve: must be positive, got {r_rve!r}")
-    pts = None if points is None else np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
-    centres = x if pts is None else pts
-    q, p, w = _rve_weights(x, r, float(r_rve), pts)
-    area = circle_domain_area(centres, float(r_rve), loops)
-    return x, r, len(centres), q, p, w, area
+    centres = x if points is None else np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+    return x, r, centres, circle_domain_area(centres, float(r_rve), loops)
 
 
 def rve_average(x, r, sigma, loops, r_rve, points=None):
@@ -313,15 +300,13 @@ def rve_average(x, r, sigma, loops, r_rve, points=None):
         does not meet Ω.
     """
     s = np.asarray(sigma, dtype=float)
-    x, r, k, q, p, w, area = _rve_setup(x, r, loops, r_rve, points)
+    x, r, centres, area = _rve_setup(x, r, loops, r_rve, points)
     if len(s) != len(x) or s.shape[1:] not in ((2, 2), (3,)):
         raise ValueError(f"sigma: expected ({len(x)}, 2, 2) or ({len(x)}, 3), got {s.shape}")
-    flat = s.reshape(len(s), -1)
-    total = np.column_stack([np.bincount(q, weights=w * flat[p, j], minlength=k)
-                             for j in range(flat.shape[1])])
+    total, _ = rve_sums(x, r, centres, float(r_rve), s.reshape(len(s), -1))
     with np.errstate(invalid="ignore", divide="ignore"):
         out = np.where(area[:, None] > 0, total / area[:, None], np.nan)
-    return out.reshape((k,) + s.shape[1:])
+    return out.reshape((len(centres),) + s.shape[1:])
 
 
 def rve_solid_fraction(x, r, loops, r_rve, points=None):
@@ -330,9 +315,10 @@ def rve_solid_fraction(x, r, loops, r_rve, points=None):
     Arguments as for :func:`rve_average`; returns a (k,) array (NaN where
     the RVE does not meet Ω). One minus it is the RVE's porosity.
     """
-    x, r, k, q, p, w, area = _rve_setup(x, r, loops, r_rve, points)
+    x, r, centres, area = _rve_setup(x, r, loops, r_rve, points)
+    _, solid = rve_sums(x, r, centres, float(r_rve), np.zeros((len(x), 0)))
     with np.errstate(invalid="ignore", divide="ignore"):
-        return np.where(area > 0, np.bincount(q, weights=w, minlength=k) / area, np.nan)
+        return np.where(area > 0, solid / area, np.nan)
 
 
 def rve_mean_weights(x, r, loops, r_rve):
@@ -344,12 +330,12 @@ def rve_mean_weights(x, r, loops, r_rve):
     the cost of one RVE set-up. Arguments as for :func:`rve_average` (RVEs
     at the particle centres). All zeros where no RVE meets the domain.
     """
-    x, r, k, q, p, w, area = _rve_setup(x, r, loops, r_rve, None)
+    x, r, _, area = _rve_setup(x, r, loops, r_rve, None)
     ok = area > 0
     if not ok.any():
         return np.zeros(len(x))
-    keep = ok[q]
-    return np.bincount(p[keep], weights=w[keep] / area[q[keep]], minlength=len(x)) / np.count_nonzero(ok)
+    inverse = np.where(ok, 1.0 / np.where(ok, area, 1.0), 0.0)
+    return rve_transpose_sums(x, r, float(r_rve), inverse) / np.count_nonzero(ok)
 
 
 # ------------------------------------------------------------- statistics
