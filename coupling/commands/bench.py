@@ -11,13 +11,14 @@ import sys
 
 from dem.packing import BYTES_PER_DISC
 from dem.resources import available_memory, size_text
+from dem.static.factor import default_solver
 
 from ..excavation.stability import coupled_stability
 from ..report import plots
 from ..report.files import json_line
 from ..report.folder import output_folder
 from ..report.progress import Progress
-from ..scene.plan import DEM_BYTES_PER_DISC
+from ..scene.plan import DEM_BYTES_PER_DISC, STATIC_BYTES_PER_DISC
 from ..scene.schema import SceneError
 from . import scale as scaling
 from . import tradeoff
@@ -25,8 +26,6 @@ from . import tradeoff
 #: default sizes of each benchmark (particle counts)
 SIZES = {"dem": "4000,16000,64000,256000", "coupling": "16000,64000,256000", "packing": "10000,100000,1000000", "tradeoff": "4000",
          "stability": "1000", "scale": "100000,1000000"}
-#: peak memory of a static installation with calibration per disc [bytes] (bench scale: 22 kB measured at 10^5)
-SCALE_BYTES_PER_DISC = 25000
 #: the paper's square: about 4 060 discs at its mean radius (the size axis scales the radius)
 SQUARE_DISCS = 4060.0
 #: the micro-parameters every tradeoff run of the paper's square uses (so each targets the same state)
@@ -36,7 +35,7 @@ SQUARE_KN, SQUARE_KT_KN = 12.55e9, 0.2386
 def check_memory(name, sizes, available=None):
     """SceneError naming ``--sizes`` where a size needs more memory than the machine has."""
     per_disc = {"dem": DEM_BYTES_PER_DISC, "coupling": DEM_BYTES_PER_DISC, "packing": BYTES_PER_DISC,
-                "scale": SCALE_BYTES_PER_DISC}.get(name, max(BYTES_PER_DISC, DEM_BYTES_PER_DISC))
+                "scale": STATIC_BYTES_PER_DISC[default_solver()]}.get(name, max(BYTES_PER_DISC, DEM_BYTES_PER_DISC))
     have = available_memory() if available is None else available
     for n in sizes:
         if n * per_disc > have:

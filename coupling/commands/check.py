@@ -26,8 +26,8 @@ SECONDS_PER_PARTICLE_STEP = 55e-9
 #: RVE radii of zone depth beyond which finer particles add nothing the installation's figures measure
 RVE_DEPTHS_ENOUGH = 25.0
 #: one static installation run of STATIC_DISCS discs [s] and its growth exponent (`insitu bench scale`, a run
-#: with its response measurement: 1.16, 4.55, 13.8, 43.8 s at 1e4, 3e4, 1e5, 2e5 discs; fitted 1.16)
-STATIC_SECONDS, STATIC_DISCS, STATIC_EXPONENT = 1.16, 1e4, 1.15
+#: with its response measurement, PARDISO: 0.7, 9.2 (before the RVE kernel), 103 s at 1e4, 1e5, 1e6 discs)
+STATIC_SECONDS, STATIC_DISCS, STATIC_EXPONENT = 0.7, 1e4, 1.08
 #: relaxation steps of a typical run in units of relax_time (quasi-static after 0.1-4 times relax_time measured)
 RELAX_TYPICAL = 1.0
 

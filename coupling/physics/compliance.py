@@ -84,7 +84,7 @@ def mean_averaged(x, r, micro, loops, r_rve):
     return avg[ok].mean(axis=0) if ok.any() else np.full(3, np.nan)
 
 
-def effective_stiffness(system, assembly, law, loops, r_rve, displacement=None, gravity=False):
+def effective_stiffness(system, assembly, law, loops, r_rve, displacement=None, gravity=False, solution=None):
     """The averaged means' response ``ds̄ = C de`` to uniform strains added at the boundary, (3, 3) [Pa].
 
     Parameters
@@ -102,6 +102,9 @@ def effective_stiffness(system, assembly, law, loops, r_rve, displacement=None, 
         [m]: ``C`` is the response about that state (default: about zero).
     gravity : bool
         The run's particles carry their weight.
+    solution : dem.static.StaticSolution, optional
+        ``system.solve(displacement, gravity)`` if the caller has it (it is
+        not solved again).
 
     Notes
     -----
@@ -119,13 +122,13 @@ def effective_stiffness(system, assembly, law, loops, r_rve, displacement=None, 
     base = np.zeros_like(xb) if displacement is None else np.asarray(displacement, float)
     weights = dstress.rve_mean_weights(x, assembly.r, loops, r_rve)        # one RVE set-up for every state
 
-    def means(u):
-        sol = system.solve(u, gravity=gravity)
+    def means(u, sol=None):
+        sol = system.solve(u, gravity=gravity) if sol is None else sol
         return weights @ dstress.voigt(static_micro_stress(assembly, law, sol))
 
     size = np.abs(base - base.mean(axis=0)).max(initial=0.0) / max(np.abs(xb).max(initial=0.0), 1e-300)
     step = PROBE_FRACTION * size if size > 0 else PROBE_STRAIN
-    at = means(base)
+    at = means(base, solution)
     C = np.empty((3, 3))
     for j in range(3):
         e = np.zeros(3)

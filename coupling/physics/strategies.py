@@ -178,7 +178,7 @@ def install_static(zone, kn, kt_kn, scene, strategy="static", track=None, progre
     given = (zone.x_target - zone.x_free)[zone.boundary]
     sol = system.solve(given, gravity=zone.gravity)
     r_rve = scene["install"]["rve_factor"] * zone.r.max()
-    C = effective_stiffness(system, a, law, zone.loops, r_rve, given, zone.gravity) if stiffness else None
+    C = effective_stiffness(system, a, law, zone.loops, r_rve, given, zone.gravity, sol) if stiffness else None
     micro = dstress.voigt(static_micro_stress(a, law, sol))
     pi, pj, _, force = static_pair_forces(a, law, sol)
     _continuable(a, zone, law, sol)

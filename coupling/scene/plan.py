@@ -15,6 +15,7 @@ import numpy as np
 
 from dem.packing import BYTES_PER_DISC, check_parameters, estimate_count
 from dem.resources import available_memory, size_text
+from dem.static.factor import default_solver
 from fem.elasticity import strain_from_stress
 from geometry import domain_area, prepare_loops
 
@@ -32,9 +33,10 @@ MAX_STRAIN = 0.01
 DEM_BYTES_PER_DISC = 1200
 #: the interpreter with numpy, scipy, numba and scikit-fem loaded [bytes] (a run's floor: 250 MB resident here)
 RUNTIME_BYTES = 250 * 2**20
-#: peak memory of a static installation with calibration per disc [bytes] (`insitu bench scale`, resident
-#: set: 20 kB at 1e5 and 2e5 discs, 38 kB at 1e4 where the interpreter's 250 MB count)
-STATIC_BYTES_PER_DISC = 20000
+#: peak memory of a static installation with calibration per disc [bytes], by factorisation
+#: (dem.static.factor; `insitu bench scale`, resident set beyond the interpreter's 250 MB: PARDISO 13 kB at
+#: 1e4, 15 kB at 1e5, 11 kB at 1e6 discs; SuperLU 19 kB at 1e4, 27 kB at 1e5, growing with N)
+STATIC_BYTES_PER_DISC = {"pardiso": 15000, "superlu": 25000}
 
 
 @dataclass
@@ -188,12 +190,14 @@ def _check_strain(scene, target):
 def memory_estimate(scene, area):
     """(discs, bytes) a run of the scene needs at its peak, from the zone's area [m^2].
 
-    A static installation holds the factorised network: :data:`STATIC_BYTES_PER_DISC`.
+    A static installation holds the factorised network: :data:`STATIC_BYTES_PER_DISC` of the
+    factorisation this machine has (:func:`dem.static.factor.default_solver`).
     """
     p = scene["particles"]
     n = float(estimate_count(area, p["mean_radius"], p["cv"]))
     static = not strategies.choose(scene)[0].explicit
-    return n, RUNTIME_BYTES + n * max(BYTES_PER_DISC, DEM_BYTES_PER_DISC, STATIC_BYTES_PER_DISC if static else 0)
+    per_static = STATIC_BYTES_PER_DISC[default_solver()] if static else 0
+    return n, RUNTIME_BYTES + n * max(BYTES_PER_DISC, DEM_BYTES_PER_DISC, per_static)
 
 
 def memory_needed(scene, loops, available):
