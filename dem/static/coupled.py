@@ -85,7 +85,8 @@ class CoupledStaticSystem:
         # the intact bonds and the contacts touching now (a state relaxed in time steps has some): the
         # explicit law's tangent, so that the Newton steps converge
         # Particles with fewer than two bonds stay free (the shift takes their zero modes; they are the wall's
-        # discs that the core held): holding them would leave their pairs' forces out of the tangent.
+        # discs that the core held): holding them would leave their pairs' forces out of the tangent. Where the
+        # loads drive such a mode, hold_mechanism holds it.
         self._engaged = engaged_pairs(a)
         self.slave = slave
         self._build(unsupported(a.pi, a.pj, self._engaged, a.kinematic | slave, np.zeros(n, bool)), np.zeros(n, bool))

@@ -34,8 +34,6 @@ class SuperLU:
         A permutation of ``range(m)``: the elimination order.
     """
 
-    name = "superlu"
-
     def __init__(self, matrix, order):
         self.order = np.asarray(order, np.int64)
         a = matrix.tocsr()[self.order][:, self.order].tocsc()
@@ -53,27 +51,8 @@ class SuperLU:
         return y
 
 
-class Pardiso:
-    """PARDISO's factorisation (:class:`dem.static.pardiso.Pardiso`) behind the same face; it orders
-    the unknowns itself, so ``order`` is not asked for."""
-
-    name = "pardiso"
-
-    def __init__(self, matrix, order=None):
-        self._f = pardiso.Pardiso(matrix)
-
-    @property
-    def nnz(self):
-        """Entries stored in the factor."""
-        return self._f.nnz
-
-    def solve(self, b):
-        """``A^-1 b`` for a vector (m,)."""
-        return self._f.solve(b)
-
-
 #: the factorisations by name
-SOLVERS = {"pardiso": Pardiso, "superlu": SuperLU}
+SOLVERS = {"pardiso": pardiso.Pardiso, "superlu": SuperLU}
 
 
 def available_solvers():
@@ -100,7 +79,7 @@ def factorise(matrix, order, solver=None):
 
     Returns
     -------
-    SuperLU or Pardiso
+    SuperLU or dem.static.pardiso.Pardiso
         With ``solve(b)`` and ``nnz``.
     """
     name = default_solver() if solver is None else solver
@@ -113,4 +92,4 @@ def factorise(matrix, order, solver=None):
     return SOLVERS[name](matrix)
 
 
-__all__ = ["Pardiso", "SOLVERS", "SuperLU", "available_solvers", "default_solver", "factorise"]
+__all__ = ["SOLVERS", "SuperLU", "available_solvers", "default_solver", "factorise"]
