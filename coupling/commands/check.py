@@ -4,7 +4,8 @@ The far field is built (mesh, FE solve: seconds) because the DEM zone may be
 its group; the particle count follows from the zone's area; the time step
 and the step counts are measured on a small sample packing of the scene's
 radii and contact parameters (about 2 000 discs, a second); the times use
-the throughput measured on this machine (estimates, good to a factor of 2).
+the throughput measured on this machine (estimates, good to a factor of 2; a static
+installation's within 1.5 of bench scale's runs at 1e4-1e6 discs, docs/installation.md).
 """
 import math
 
@@ -30,6 +31,11 @@ RVE_DEPTHS_ENOUGH = 25.0
 STATIC_SECONDS, STATIC_DISCS, STATIC_EXPONENT = 0.7, 1e4, 1.08
 #: relaxation steps of a typical run in units of relax_time (quasi-static after 0.1-4 times relax_time measured)
 RELAX_TYPICAL = 1.0
+#: a run's cost beside packing and installation: the start (imports, scene, target) [s] and the output per
+#: disc [s] (bench scale: 2.3, 4.3, 35 s at 1e4, 1e5, 1e6 discs)
+STARTUP_SECONDS, OUTPUT_SECONDS_PER_DISC = 2.0, 3.3e-5
+#: static runs of a typical calibration (bench scale: 2 at 1e4, 1 at 1e5 and 1e6; explicit strategies: 2)
+STATIC_RUNS_TYPICAL = 1.5
 
 
 def _sample(scene, kn, kt_kn):
@@ -80,14 +86,16 @@ def check_scene(source, sample=True):
     n_relax = math.ceil(s_in["relax_time"] / dt)
     per_run = (n_load + RELAX_TYPICAL * n_relax) * n * SECONDS_PER_PARTICLE_STEP
     per_run_max = (n_load + n_relax_max) * n * SECONDS_PER_PARTICLE_STEP
+    runs = 2 if s_in["calibrate"] else 1
     if not STRATEGIES[strategy].explicit:
         per_run = per_run_max = STATIC_SECONDS * (n / STATIC_DISCS) ** STATIC_EXPONENT
+        runs = STATIC_RUNS_TYPICAL if s_in["calibrate"] else 1
     out.update({
         "dt": float(dt),
         "steps": {"loading": n_load, "relaxation_min": n_relax, "relaxation_max": n_relax_max},
         "seconds": {"packing": n / PACKING_RATE, "per_run": per_run,
                     "per_run_max": per_run_max,
-                    "typical": n / PACKING_RATE + (2 if s_in["calibrate"] else 1) * per_run},
+                    "typical": STARTUP_SECONDS + n / PACKING_RATE + runs * per_run + n * OUTPUT_SECONDS_PER_DISC},
     })
     return out
 
