@@ -269,3 +269,36 @@ def test_a_near_mechanism_is_held_not_solved_to_a_huge_state():
     b.f_ext[1] = [0.0, 1.0e3]
     ok = static.solve_static(b, law, displacement=np.zeros((2, 2)), fixed=ends, gravity=False)
     assert not ok.held[1] and 0 < np.abs(ok.u[1]).max() < 1e-3 * r
+
+
+def test_a_small_loaded_mechanism_in_a_large_strained_zone_holds_only_itself():
+    """A bonded packing strained affinely at its rim and moved with it (translations far larger than any
+    rotation, as in a zone of hundreds of radii) with one disc bonded once and loaded across its bond (a
+    rolling mechanism): only that disc is held, and the rest is the state the packing has without it."""
+    from dem.lattice import jittered_polydisperse
+
+    x, r = jittered_polydisperse(3000, 0.01, seed=4)
+    lo, hi = x.min(0), x.max(0)
+    k = int(np.argmax(x[:, 0]))                  # a disc bonded once beyond the right edge
+    hang = x[k] + [r[k] + 0.004, 0.0]
+    states = {}
+    for with_hanging in (False, True):
+        xs, rs = (np.vstack([x, hang]), np.append(r, 0.004)) if with_hanging else (x, r)
+        a = dem.Assembly.from_discs(xs, rs, 2700.0)
+        dem.bond(a, 0.2 * r.min())
+        rim = np.zeros(a.n, bool)
+        rim[:len(x)] = np.any((x < lo + 1.5 * r.max()) | (x > hi - 1.5 * r.max()), axis=1)
+        rim[k] = True
+        a.fix(rim)
+        if with_hanging:
+            assert np.count_nonzero((a.pi == a.n - 1) | (a.pj == a.n - 1)) == 1
+            a.f_ext[-1] = [0.0, -50.0]
+        strain = np.array([[0.0, 0.0], [0.0, -3e-3]])       # vertical: the x translations stay tiny
+        moved = (a.x[rim] - a.x[rim].mean(0)) @ strain.T + [0.0, -3e-3]
+        sol = static.StaticSystem(a, LAW).solve(moved, gravity=False)
+        states[with_hanging] = sol
+    plain, hanging = states[False], states[True]
+    assert not plain.held.any()
+    assert np.flatnonzero(hanging.held).tolist() == [len(x)]
+    u0, u1 = plain.u, hanging.u[:len(x)]
+    assert np.abs(u1 - u0).max() <= 1e-8 * np.abs(u0).max()

@@ -300,7 +300,7 @@ class StaticSystem:
             stretch = self._stretch(given, y)
             if residual <= RESIDUAL_TOLERANCE and stretch <= SMALL_STRAIN:
                 return self._solution(given, f, y, residual)
-            self._hold_mechanism(y)
+            self._hold_mechanism(given, y)
         if residual > RESIDUAL_TOLERANCE:
             raise np.linalg.LinAlgError(
                 f"no equilibrium: the loads drive a mechanism of the bonded network (relative "
@@ -342,35 +342,64 @@ class StaticSystem:
             residual = _residual(b, self._ks @ y, self._scale, peak)
         return y, residual
 
-    def _stretch(self, given, y):
-        """The largest relative motion of a network bond's ends (over the sum of the radii) and the
-        largest rotation [rad] of the state ``y`` (free DOFs, scaled)."""
+    def _motion(self, given, y):
+        """The state ``y`` (free DOFs, scaled) as every particle's (n, 3) motion, and each network bond's
+        relative motion of its ends over the sum of the radii."""
         a, n = self.assembly, self.assembly.n
         u = np.zeros(3 * n)
         u.reshape(n, 3)[self.prescribed, :2] = given
         u[~self.known] = self._scale * y
         u = u.reshape(n, 3)
         pi, pj = a.pi[self.bonds], a.pj[self.bonds]
-        rel = np.linalg.norm(u[pj, :2] - u[pi, :2], axis=1) / (a.r[pi] + a.r[pj])
+        return u, np.linalg.norm(u[pj, :2] - u[pi, :2], axis=1) / (a.r[pi] + a.r[pj])
+
+    def _stretch(self, given, y):
+        """The largest relative motion of a network bond's ends (over the sum of the radii) and the
+        largest rotation [rad] of the state ``y`` (free DOFs, scaled)."""
+        u, rel = self._motion(given, y)
         return float(max(rel.max(initial=0.0), np.abs(u[:, 2]).max(initial=0.0)))
 
-    def _hold_mechanism(self, y):
-        """Hold what a load-driven mechanism moves: its components dwarf the typical one.
+    def _hold_mechanism(self, given, y):
+        """Hold what a load-driven mechanism moves.
 
-        The mechanism's amplitude is about 1/REGULARISATION times rounding, far
-        above the others: DOFs beyond 1e3 times the median magnitude (against
-        the largest, a large network would hold most of itself).
+        A mechanism's amplitude is about 1/REGULARISATION times its load, far
+        beyond any elastic motion: the particles are caught whose step turns
+        them by more than :data:`SMALL_STRAIN` or moves them so against a
+        network bond (of each such bond the end that moves more). Where no
+        bond shows it, the DOFs beyond 1e3 times the median magnitude of their
+        kind (translations, rotations: a large zone's translations dwarf its
+        rotations by far more than that).
         """
-        mag = np.abs(y)
-        typical = np.median(mag[mag > 0]) if np.any(mag > 0) else 0.0
-        hold = mag > 1e3 * typical
-        if not hold.any():                 # all of the few free DOFs move alike (a small network)
-            hold = mag > 1e-6 * mag.max(initial=0.0)
-        big = np.zeros(3 * self.assembly.n, bool)
-        big[~self.known] = hold
-        big = big.reshape(-1, 3)
+        a, n = self.assembly, self.assembly.n
+        u, rel = self._motion(given, y)
+        big = np.zeros((n, 3), bool)
+        pi, pj = a.pi[self.bonds], a.pj[self.bonds]
+        moved = np.hypot(u[:, 0], u[:, 1])
+        bad = rel > SMALL_STRAIN
+        big[np.where(moved[pi] >= moved[pj], pi, pj)[bad], :2] = True
+        big[:, 2] = np.abs(u[:, 2]) > SMALL_STRAIN
+        big &= ~self.known.reshape(n, 3) | (self.prescribed[:, None] & np.array([False, False, True]))
+        if not big.any():
+            big = self._dwarfing(y)
         self.rot_fixed = self.rot_fixed | (self.prescribed & big[:, 2])
         self._build(self.held | (~self.prescribed & big.any(axis=1)))
+
+    def _dwarfing(self, y):
+        """(n, 3) bool: the free DOFs beyond 1e3 times the median magnitude of their kind, or (all of the
+        few free DOFs moving alike: a small network) beyond 1e-6 of the largest."""
+        n = self.assembly.n
+        kind = np.tile([0, 0, 1], n)[~self.known]
+        mag = np.abs(y)
+        hold = np.zeros(len(y), bool)
+        for k in (0, 1):
+            m = mag[kind == k]
+            typical = np.median(m[m > 0]) if np.any(m > 0) else 0.0
+            hold[kind == k] = m > 1e3 * typical
+        if not hold.any():
+            hold = mag > 1e-6 * mag.max(initial=0.0)
+        big = np.zeros(3 * n, bool)
+        big[~self.known] = hold
+        return big.reshape(-1, 3)
 
     def _solution(self, given, f, y, residual):
         n = self.assembly.n
